@@ -49,7 +49,10 @@ class BuildExtForcedOnOptChange(build_ext):
 def extension():
     flags, systype = build_configuration()
     macros = [(name, value) for name, value in flags.items()]
-    compile_args = ["-O3", "-g", "-std=gnu11", "-Wall", "-Wno-unused-function"]
+    # -fno-math-errno: sqrt compiles to one instruction (no errno path); results
+    # are unchanged.  No -march: the same numbers on every x86-64 machine.
+    compile_args = ["-O3", "-g", "-std=gnu11", "-fno-math-errno", "-Wall",
+                    "-Wno-unused-function"]
     link_args = []
     if systype == "with_omp":
         compile_args.append("-fopenmp")

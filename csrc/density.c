@@ -7,13 +7,14 @@
  * bisection bracket always converges.  The neighbours are gathered once within a
  * margin around the current h and reused for every iteration that stays inside it.
  */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 
 #include "kernel.h"
 #include "sph.h"
 
-#define SEARCH_MARGIN 1.1 /* gather radius over the current h */
+#define SEARCH_MARGIN 1.03 /* gather radius over the current h */
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
 #define H_MAX_ITER 200
 
@@ -22,9 +23,7 @@ static void constraint(const struct particle *P, const struct ngb_list *list,
                        const double *r, double h, double target, double *g, double *dg)
 {
     double sum = 0.0, dsum = 0.0, hinv = 1.0 / h;
-    for (int k = 0; k < list->n; k++) {
-        if (r[k] >= h)
-            continue;
+    for (int k = 0; k < list->n; k++) { /* w(u) = 0 from u = 1 on: no branch needed */
         double m = P[list->idx[k]].Mass, u = r[k] * hinv;
         sum += m * kernel_shape(u);
         dsum -= m * kernel_shape_deriv(u) * u * hinv;
@@ -82,12 +81,28 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     return -1;
 }
 
-/* Density, grad-h factor, div v and |curl v| of particle i at its converged h; the
+/* Keep, in place, the neighbours inside the converged h (i itself included); the
  * list's r2 holds distances r here (see neighbour_distances). */
+static void keep_inside(struct ngb_list *list, double h)
+{
+    int n = 0;
+    for (int k = 0; k < list->n; k++) { /* branch-free, as in ngb_select */
+        list->idx[n] = list->idx[k];
+        list->r2[n] = list->r2[k];
+        n += list->r2[k] < h;
+    }
+    list->n = n;
+}
+
+/* Density, grad-h factor, div v and |curl v| of particle i from the neighbours inside
+ * its converged h.  The sums run over the dimensionless w(u), w'(u); the factors of
+ * h are applied once at the end:  W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',
+ * dW/dh = -sigma h^-(D+1) (D w + u w'). */
 static void density_sums(struct particle *P, int i, const struct ngb_list *list)
 {
     struct particle *pi = &P[i];
-    double h = pi->Hsml, rho = 0.0, drho_dh = 0.0, div = 0.0, ngb = 0.0;
+    double h = pi->Hsml, hinv = 1.0 / h;
+    double sum_w = 0.0, sum_dh = 0.0, div = 0.0;
 #if DIM == 2
     double curl = 0.0;
 #elif DIM == 3
@@ -95,52 +110,49 @@ static void density_sums(struct particle *P, int i, const struct ngb_list *list)
 #endif
     for (int k = 0; k < list->n; k++) {
         double r = list->r2[k]; /* holds the distance after solve_hsml */
-        if (r >= h)
-            continue;
         const struct particle *pj = &P[list->idx[k]];
-        double wk, dwk;
-        kernel_eval(r, h, &wk, &dwk);
-        rho += pj->Mass * wk;
-        drho_dh -= pj->Mass * (DIM * wk + r * dwk) / h; /* dW/dh */
-        ngb += 1.0;
-        if (r > 0.0) {
-            const double *dx = &list->dx[DIM * k];
-            double dv[DIM], fac = pj->Mass * dwk / r, vdotx = 0.0;
-            for (int d = 0; d < DIM; d++) {
-                dv[d] = pi->VelPred[d] - pj->VelPred[d];
-                vdotx += dv[d] * dx[d];
-            }
-            div -= fac * vdotx;
-#if DIM == 2
-            curl += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
-#elif DIM == 3
-            curl[0] += fac * (dx[1] * dv[2] - dx[2] * dv[1]);
-            curl[1] += fac * (dx[2] * dv[0] - dx[0] * dv[2]);
-            curl[2] += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
-#endif
+        double u = r * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
+        sum_w += pj->Mass * w;
+        sum_dh += pj->Mass * (DIM * w + u * dw);
+        /* w'(0) = 0, so i itself (r = 0) adds nothing; the max only avoids 0/0 */
+        double dx[DIM], dv[DIM], fac = pj->Mass * dw / MAX(r, DBL_MIN), vdotx = 0.0;
+        for (int d = 0; d < DIM; d++) {
+            dx[d] = nearest_image(pi->Pos[d] - pj->Pos[d]);
+            dv[d] = pi->VelPred[d] - pj->VelPred[d];
+            vdotx += dv[d] * dx[d];
         }
+        div -= fac * vdotx;
+#if DIM == 2
+        curl += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
+#elif DIM == 3
+        curl[0] += fac * (dx[1] * dv[2] - dx[2] * dv[1]);
+        curl[1] += fac * (dx[2] * dv[0] - dx[0] * dv[2]);
+        curl[2] += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
+#endif
     }
+    double norm = KERNEL_NORM / pow_dim(h), dnorm = norm * hinv;
+    double rho = norm * sum_w, drho_dh = -dnorm * sum_dh;
     pi->Density = rho;
     pi->DhsmlDensityFactor = 1.0 / (1.0 + h * drho_dh / (DIM * rho));
-    pi->DivVel = div / rho;
+    pi->DivVel = dnorm * div / rho;
 #if DIM == 1
     pi->CurlVel = 0.0;
 #elif DIM == 2
-    pi->CurlVel = fabs(curl) / rho;
+    pi->CurlVel = dnorm * fabs(curl) / rho;
 #else
-    pi->CurlVel = sqrt(curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]) / rho;
+    pi->CurlVel = dnorm * sqrt(curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]) / rho;
 #endif
-    pi->NumNgb = ngb;
+    pi->NumNgb = list->n;
 }
 
-/* Keep particle i's gather list (j != i with r_ij < h_i) for the force pass; returns
- * 1 if it does not fit. */
-static int store_gather_list(struct tree *t, int i, double h, const struct ngb_list *list)
+/* Keep particle i's gather list (j != i with r_ij < h_i, all of the list but i) for
+ * the force pass; returns 1 if it does not fit. */
+static int store_gather_list(struct tree *t, int i, const struct ngb_list *list)
 {
     int n = 0, cap = t->gather_cap, *g = &t->gather[(size_t)i * cap];
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
-        if (j != i && list->r2[k] < h) { /* r2 holds distances here */
+        if (j != i) {
             if (n < cap)
                 g[n] = j;
             n++;
@@ -171,7 +183,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
             double radius = 0.0;
             for (int i = first; i < end; i++)
                 radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
-            if (ngb_collect(t, group->lo, group->hi, radius, 0, &w->group)) {
+            if (ngb_collect(t, group->centre, group->half, radius, 0, &w->group)) {
                 nomem = 1;
                 continue;
             }
@@ -187,8 +199,9 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                 }
                 if (status == -1 && i < failed)
                     failed = i;
+                keep_inside(&w->list, P[i].Hsml);
                 density_sums(P, i, &w->list);
-                overflow |= store_gather_list(t, i, P[i].Hsml, &w->list);
+                overflow |= store_gather_list(t, i, &w->list);
             }
         }
     }

@@ -29,7 +29,7 @@ struct pair_sums {
 #endif
 };
 
-static inline double viscosity_alpha(const struct particle *pi, const struct particle *pj,
+static inline double viscosity_alpha(const struct hydro_input *pi, const struct hydro_input *pj,
                                      const struct params *par)
 {
 #ifdef REDUCEVISC
@@ -43,39 +43,37 @@ static inline double viscosity_alpha(const struct particle *pi, const struct par
 }
 
 /* Pair (i, j) at separation dx = x_i - x_j, distance r > 0. */
-static inline void hydro_pair(const struct particle *pi, const struct particle *pj,
+static inline void hydro_pair(const struct hydro_input *pi, const struct hydro_input *pj,
                               const double dx[DIM], double r, const struct params *par,
                               struct pair_sums *s)
 {
-    double dwi = kernel_deriv(r, pi->Hsml), dwj = kernel_deriv(r, pj->Hsml);
-    double dwbar = 0.5 * (dwi + dwj);
+    double dwi = pi->DwNorm * kernel_shape_deriv(r * pi->Hinv);
+    double dwj = pj->DwNorm * kernel_shape_deriv(r * pj->Hinv);
+    double dwbar = 0.5 * (dwi + dwj), rinv = 1.0 / r;
     double w = 0.0;
     for (int d = 0; d < DIM; d++)
         w += (pi->VelPred[d] - pj->VelPred[d]) * dx[d];
-    w /= r;
+    w *= rinv;
 
-    double vsig = pi->SoundSpeed + pj->SoundSpeed - 3.0 * MIN(0.0, w);
-    if (vsig > s->vsig_max)
-        s->vsig_max = vsig;
+    /* approach speed -min(0, w), by arithmetic: a branch on the sign of w would be
+     * mispredicted half the time */
+    double approach = positive_part(-w);
+    double vsig = pi->SoundSpeed + pj->SoundSpeed + 3.0 * approach;
+    s->vsig_max = MAX(s->vsig_max, vsig);
 
-    double rhobar = 0.5 * (pi->Density + pj->Density);
-    double visc = 0.0; /* Pi_ij */
-    if (w < 0.0) {
-        double balsara = 0.5 * (pi->Balsara + pj->Balsara);
-        visc = -viscosity_alpha(pi, pj, par) * 0.5 * vsig * w / rhobar * balsara;
-    }
+    double rhobar_inv = 2.0 / (pi->Density + pj->Density);
+    double balsara = 0.5 * (pi->Balsara + pj->Balsara);
+    double visc = viscosity_alpha(pi, pj, par) * 0.5 * vsig * approach * rhobar_inv * balsara;
 
-    double pres = pi->DhsmlDensityFactor * pi->Pressure / (pi->Density * pi->Density) * dwi +
-                  pj->DhsmlDensityFactor * pj->Pressure / (pj->Density * pj->Density) * dwj;
-    double fac = pj->Mass * (pres + visc * dwbar) / r;
+    double fac = pj->Mass * (pi->PresTerm * dwi + pj->PresTerm * dwj + visc * dwbar) * rinv;
     for (int d = 0; d < DIM; d++)
         s->acc[d] -= fac * dx[d];
     s->dt_entropy += pj->Mass * visc * w * dwbar;
 
 #ifdef AC
     double ui = pi->Pressure / pi->Density, uj = pj->Pressure / pj->Density; /* (gamma-1) u */
-    double vsig_u = sqrt(fabs(pi->Pressure - pj->Pressure) / rhobar);
-    s->du_cond += pj->Mass / rhobar * par->ArtBulkCondConst * vsig_u * (ui - uj) * dwbar;
+    double vsig_u = sqrt(fabs(pi->Pressure - pj->Pressure) * rhobar_inv);
+    s->du_cond += pj->Mass * rhobar_inv * par->ArtBulkCondConst * vsig_u * (ui - uj) * dwbar;
 #endif
 }
 
@@ -90,28 +88,59 @@ static inline double alpha_rate(const struct particle *p, const struct params *p
 }
 #endif
 
-/* Acceleration, entropy rate and signal velocity of particle i from its list. */
-static void hydro_particle(struct particle *P, int i, const struct ngb_list *list,
-                           const struct params *par)
+/* Pack what the force loop reads of particle i, with its divisions done. */
+static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 {
-    struct particle *pi = &P[i];
+    for (int d = 0; d < DIM; d++) {
+        in->Pos[d] = p->Pos[d];
+        in->VelPred[d] = p->VelPred[d];
+    }
+    in->Hinv = 1.0 / p->Hsml;
+    in->DwNorm = kernel_deriv_norm(p->Hsml);
+    in->PresTerm = p->DhsmlDensityFactor * p->Pressure / (p->Density * p->Density);
+    in->Density = p->Density;
+    in->SoundSpeed = p->SoundSpeed;
+    in->Balsara = p->Balsara;
+    in->Mass = p->Mass;
+#ifdef REDUCEVISC
+    in->AlphaPred = p->AlphaPred;
+#endif
+#ifdef AC
+    in->Pressure = p->Pressure;
+#endif
+}
+
+/* Acceleration, entropy rate and signal velocity of particle i from the neighbours
+ * in its list (which may hold i itself). */
+static void hydro_particle(struct particle *P, int i, const struct hydro_input *in,
+                           const struct ngb_list *list, const struct params *par)
+{
+    struct particle *p = &P[i];
+    const struct hydro_input *pi = &in[i];
     double gm1 = par->Gamma - 1.0;
     struct pair_sums s = {{0.0}, 0.0, 2.0 * pi->SoundSpeed};
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
-        if (j != i)
-            hydro_pair(pi, &P[j], &list->dx[DIM * k], sqrt(list->r2[k]), par, &s);
+        if (j == i)
+            continue;
+        const struct hydro_input *pj = &in[j];
+        double dx[DIM], r2 = 0.0;
+        for (int d = 0; d < DIM; d++) {
+            dx[d] = nearest_image(pi->Pos[d] - pj->Pos[d]);
+            r2 += dx[d] * dx[d];
+        }
+        hydro_pair(pi, pj, dx, sqrt(r2), par, &s);
     }
     for (int d = 0; d < DIM; d++)
-        pi->Acc[d] = s.acc[d];
-    double rho_gm1 = pow(pi->Density, gm1);
-    pi->DtEntropy = 0.5 * gm1 / rho_gm1 * s.dt_entropy; /* dA = (gamma-1)/rho^(gamma-1) du */
+        p->Acc[d] = s.acc[d];
+    double rho_gm1 = pow(p->Density, gm1);
+    p->DtEntropy = 0.5 * gm1 / rho_gm1 * s.dt_entropy; /* dA = (gamma-1)/rho^(gamma-1) du */
 #ifdef AC
-    pi->DtEntropy += s.du_cond / rho_gm1; /* du_cond carries its (gamma-1) */
+    p->DtEntropy += s.du_cond / rho_gm1; /* du_cond carries its (gamma-1) */
 #endif
-    pi->MaxSignalVel = s.vsig_max;
+    p->MaxSignalVel = s.vsig_max;
 #ifdef REDUCEVISC
-    pi->DtAlpha = alpha_rate(pi, par);
+    p->DtAlpha = alpha_rate(p, par);
 #endif
 }
 
@@ -120,39 +149,38 @@ static void hydro_particle(struct particle *P, int i, const struct ngb_list *lis
 int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                         const struct tree *t)
 {
+    struct hydro_input *in = t->hydro;
     int nomem = 0;
-    if (t->gather_ok) {
-#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(P, npart, par, t) \
-    reduction(| : nomem)
-        {
-            struct ngb_work *w = ngb_thread_work(t);
-#pragma omp for schedule(dynamic, 64)
-            for (int i = 0; i < npart; i++) {
-                if (ngb_force_list(t, i, P[i].Pos, &w->list))
-                    nomem = 1;
-                else
-                    hydro_particle(P, i, &w->list, par);
-            }
-        }
-        return nomem ? -1 : 0;
-    }
-#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(P, npart, par, t) \
+#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(P, npart, par, t, in) \
     reduction(| : nomem)
     {
         struct ngb_work *w = ngb_thread_work(t);
-#pragma omp for schedule(dynamic, 2)
-        for (int g = 0; g < t->ngroups; g++) {
-            const struct node *group = &t->nodes[t->groups[g]];
-            if (ngb_collect(t, group->lo, group->hi, group->hmax, 1, &w->group)) {
-                nomem = 1;
-                continue;
-            }
-            for (int i = group->start; i < group->start + group->count; i++) {
-                if (ngb_select(t, &w->group, P[i].Pos, P[i].Hsml, 1, &w->list)) {
+#pragma omp for schedule(static)
+        for (int i = 0; i < npart; i++)
+            pack_hydro_input(&in[i], &P[i]);
+        if (t->gather_ok) {
+#pragma omp for schedule(dynamic, 64)
+            for (int i = 0; i < npart; i++) {
+                if (ngb_force_list(t, i, &w->list))
                     nomem = 1;
-                    break;
+                else
+                    hydro_particle(P, i, in, &w->list, par);
+            }
+        } else {
+#pragma omp for schedule(dynamic, 2)
+            for (int g = 0; g < t->ngroups; g++) {
+                const struct node *group = &t->nodes[t->groups[g]];
+                if (ngb_collect(t, group->centre, group->half, group->hmax, 1, &w->group)) {
+                    nomem = 1;
+                    continue;
                 }
-                hydro_particle(P, i, &w->list, par);
+                for (int i = group->start; i < group->start + group->count; i++) {
+                    if (ngb_select(t, &w->group, P[i].Pos, P[i].Hsml, 1, &w->list)) {
+                        nomem = 1;
+                        break;
+                    }
+                    hydro_particle(P, i, in, &w->list, par);
+                }
             }
         }
     }

@@ -40,28 +40,27 @@ static inline double pow_dim(double h)
 #endif
 }
 
-/* Dimensionless shape w(u). */
-static inline double kernel_shape(double u)
+/* max(0, x), exactly, as arithmetic: gcc turns a max() with 0 into a branch around
+ * the products that use it, and the pair loops call it for u spread over [0, 1),
+ * where such a branch would often be mispredicted. */
+static inline double positive_part(double x)
 {
-    if (u < 0.5)
-        return 1.0 + 6.0 * u * u * (u - 1.0);
-    if (u < 1.0) {
-        double v = 1.0 - u;
-        return 2.0 * v * v * v;
-    }
-    return 0.0;
+    return 0.5 * (x + fabs(x));
 }
 
-/* Derivative dw/du. */
+/* Dimensionless shape w(u), written as the M4 B-spline's truncated powers,
+ * w = 2 (1-u)_+^3 - 8 (1/2-u)_+^3: the piecewise form above without branches. */
+static inline double kernel_shape(double u)
+{
+    double a = positive_part(1.0 - u), b = positive_part(0.5 - u);
+    return 2.0 * a * a * a - 8.0 * b * b * b;
+}
+
+/* Derivative dw/du = -6 (1-u)_+^2 + 24 (1/2-u)_+^2. */
 static inline double kernel_shape_deriv(double u)
 {
-    if (u < 0.5)
-        return u * (18.0 * u - 12.0);
-    if (u < 1.0) {
-        double v = 1.0 - u;
-        return -6.0 * v * v;
-    }
-    return 0.0;
+    double a = positive_part(1.0 - u), b = positive_part(0.5 - u);
+    return 24.0 * b * b - 6.0 * a * a;
 }
 
 /* W(r, h) and dW/dr(r, h), exactly zero from r = h on. */
@@ -78,13 +77,11 @@ static inline void kernel_eval(double r, double h, double *wk, double *dwk)
     *dwk = norm * hinv * kernel_shape_deriv(u);
 }
 
-/* dW/dr(r, h) alone, zero outside the support. */
-static inline double kernel_deriv(double r, double h)
+/* The factor of dW/dr = kernel_deriv_norm(h) w'(r/h), for loops that take it once
+ * per particle rather than once per pair. */
+static inline double kernel_deriv_norm(double h)
 {
-    if (r >= h)
-        return 0.0;
-    double hinv = 1.0 / h;
-    return KERNEL_NORM / pow_dim(h) * hinv * kernel_shape_deriv(r * hinv);
+    return KERNEL_NORM / (pow_dim(h) * h);
 }
 
 #endif /* KERNEL_H */

@@ -121,7 +121,7 @@ static inline double wrap_position(double x)
 
 /* ---- tree.c: 2^D tree over the particles, nodes carry their largest h ---- */
 struct node {
-    double lo[DIM], hi[DIM]; /* bounding box of the node's particles */
+    double centre[DIM], half[DIM]; /* bounding box of the node's particles */
     double hmax;             /* largest h of the node's particles */
     int start, count;        /* particle range [start, start + count) */
     int skip;                /* next node in preorder once this subtree is done */
@@ -134,12 +134,32 @@ struct ngb_ranges {
     int *leaf;
 };
 
-/* A neighbour list: index and separation x_i - x_j of each neighbour. */
+/* A neighbour list: index and squared distance of each neighbour. */
 struct ngb_list {
     int n, cap;
     int *idx;
-    double *dx; /* DIM per neighbour */
     double *r2;
+};
+
+/* What the force loop reads of a particle, packed in tree order so that the
+ * neighbours of a particle are a few cache lines, with the per-particle divisions
+ * done once (hydro.c). */
+struct hydro_input {
+    double Pos[DIM];
+    double VelPred[DIM];
+    double Hinv;     /* 1 / h */
+    double DwNorm;   /* dW/dr = DwNorm w'(r/h) */
+    double PresTerm; /* f P / rho^2 */
+    double Density;
+    double SoundSpeed;
+    double Balsara;
+    double Mass;
+#ifdef REDUCEVISC
+    double AlphaPred;
+#endif
+#ifdef AC
+    double Pressure;
+#endif
 };
 
 /* A thread's buffers, kept between steps so that no step allocates. */
@@ -170,6 +190,7 @@ struct tree {
     int *scatter_start, *scatter; /* the transpose, compressed rows */
     int *scatter_count;           /* scratch: per-thread counts for the transpose */
     size_t scatter_cap;
+    struct hydro_input *hydro; /* scratch: the force loop's input */
 };
 
 int tree_alloc(struct tree *t, int npart);
@@ -177,7 +198,7 @@ void tree_free(struct tree *t);
 int tree_build(struct tree *t, struct particle *P, int npart);
 void tree_update_hmax(struct tree *t, const struct particle *P);
 struct ngb_work *ngb_thread_work(const struct tree *t);
-int ngb_collect(const struct tree *t, const double lo[DIM], const double hi[DIM],
+int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
                 double radius, int scatter, struct ngb_ranges *ranges);
 int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const double pos[DIM],
                double radius, int scatter, struct ngb_list *list);
@@ -185,7 +206,7 @@ int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int s
                struct ngb_ranges *ranges, struct ngb_list *list);
 int ngb_reserve_gather(struct tree *t, int cap);
 int ngb_transpose(struct tree *t);
-int ngb_force_list(const struct tree *t, int i, const double pos[DIM], struct ngb_list *list);
+int ngb_force_list(const struct tree *t, int i, struct ngb_list *list);
 
 /* ---- density.c ---- */
 struct run_error;

@@ -13,6 +13,7 @@
  * near it, and then pick each particle's neighbours out of those leaves, skipping
  * the leaves out of its reach, reading positions and h from arrays in tree order.
  */
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -47,7 +48,9 @@ int tree_alloc(struct tree *t, int npart)
     t->order = malloc(sizeof(int) * (size_t)(2 * npart + 1));
     t->scratch = malloc(sizeof(struct particle) * (size_t)(npart + 1));
     t->work = calloc((size_t)t->nwork, sizeof(struct ngb_work));
-    if (!t->nodes || !t->groups || !t->xh || !t->order || !t->scratch || !t->work) {
+    t->hydro = malloc(sizeof(struct hydro_input) * (size_t)(npart + 1));
+    if (!t->nodes || !t->groups || !t->xh || !t->order || !t->scratch || !t->work ||
+        !t->hydro) {
         tree_free(t);
         return -1;
     }
@@ -62,7 +65,6 @@ void tree_free(struct tree *t)
         ranges_free(&t->work[k].group);
         ranges_free(&t->work[k].single);
         free(t->work[k].list.idx);
-        free(t->work[k].list.dx);
         free(t->work[k].list.r2);
     }
     free(t->work);
@@ -76,6 +78,7 @@ void tree_free(struct tree *t)
     free(t->xh);
     free(t->order);
     free(t->scratch);
+    free(t->hydro);
     memset(t, 0, sizeof(*t));
 }
 
@@ -101,24 +104,28 @@ static int new_node(struct tree *t)
     return t->nnodes++;
 }
 
-/* Bounding box and hmax of a node's particles (indices through `order`). */
+/* Bounding box and hmax of a node's particles (indices through `order`).  The box
+ * is padded by a few ulps of the coordinates so that the box tests below, which
+ * round, never cut off a particle inside it. */
 static void node_bounds(struct node *nd, const struct particle *P, const int *order)
 {
+    double lo[DIM], hi[DIM];
     for (int d = 0; d < DIM; d++) {
-        nd->lo[d] = INFINITY;
-        nd->hi[d] = -INFINITY;
+        lo[d] = INFINITY;
+        hi[d] = -INFINITY;
     }
     nd->hmax = 0.0;
     for (int k = nd->start; k < nd->start + nd->count; k++) {
         const struct particle *p = &P[order[k]];
         for (int d = 0; d < DIM; d++) {
-            if (p->Pos[d] < nd->lo[d])
-                nd->lo[d] = p->Pos[d];
-            if (p->Pos[d] > nd->hi[d])
-                nd->hi[d] = p->Pos[d];
+            lo[d] = MIN(lo[d], p->Pos[d]);
+            hi[d] = MAX(hi[d], p->Pos[d]);
         }
-        if (p->Hsml > nd->hmax)
-            nd->hmax = p->Hsml;
+        nd->hmax = MAX(nd->hmax, p->Hsml);
+    }
+    for (int d = 0; d < DIM; d++) {
+        nd->centre[d] = 0.5 * (lo[d] + hi[d]);
+        nd->half[d] = 0.5 * (hi[d] - lo[d]) + 8.0 * DBL_EPSILON * MAX(fabs(lo[d]), fabs(hi[d]));
     }
 }
 
@@ -245,17 +252,16 @@ void tree_update_hmax(struct tree *t, const struct particle *P)
     }
 }
 
-/* Squared distance between a node's box and the box [lo, hi] (minimum image). */
-static inline double box_distance2(const struct node *nd, const double lo[DIM],
-                                   const double hi[DIM])
+/* Squared distance between a node's box and the box of the given centre and half
+ * widths (minimum image). */
+static inline double box_distance2(const struct node *nd, const double centre[DIM],
+                                   const double half[DIM])
 {
     double d2 = 0.0;
     for (int d = 0; d < DIM; d++) {
-        double half = 0.5 * (nd->hi[d] - nd->lo[d]) + 0.5 * (hi[d] - lo[d]);
-        double gap = fabs(nearest_image(0.5 * (lo[d] + hi[d]) - 0.5 * (nd->hi[d] + nd->lo[d]))) -
-                     half;
-        if (gap > 0.0)
-            d2 += gap * gap;
+        double gap = fabs(nearest_image(centre[d] - nd->centre[d])) - (nd->half[d] + half[d]);
+        gap = MAX(0.0, gap);
+        d2 += gap * gap;
     }
     return d2;
 }
@@ -281,10 +287,10 @@ static int ranges_append(struct ngb_ranges *r, int leaf)
     return 0;
 }
 
-/* The leaves that may hold a neighbour of any point in the box [lo, hi]: within
+/* The leaves that may hold a neighbour of any point in the given box: within
  * `radius` of it (gather) or, with `scatter`, within their own hmax.  Returns 0, or -1
  * when out of memory. */
-int ngb_collect(const struct tree *t, const double lo[DIM], const double hi[DIM],
+int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
                 double radius, int scatter, struct ngb_ranges *ranges)
 {
     ranges->n = 0;
@@ -292,7 +298,7 @@ int ngb_collect(const struct tree *t, const double lo[DIM], const double hi[DIM]
     while (k < t->nnodes) {
         const struct node *nd = &t->nodes[k];
         double reach = scatter ? MAX(radius, nd->hmax) : radius;
-        if (box_distance2(nd, lo, hi) >= reach * reach) {
+        if (box_distance2(nd, centre, half) >= reach * reach) {
             k = nd->skip;
             continue;
         }
@@ -309,7 +315,6 @@ static int list_reserve(struct ngb_list *list, int n)
         return 0;
     int cap = MAX(n, 2 * list->cap);
     if (grow((void **)&list->idx, sizeof(int), cap) ||
-        grow((void **)&list->dx, sizeof(double) * DIM, cap) ||
         grow((void **)&list->r2, sizeof(double), cap))
         return -1;
     list->cap = cap;
@@ -317,7 +322,7 @@ static int list_reserve(struct ngb_list *list, int n)
 }
 
 /* From the collected leaves, the particles j with |x - x_j| < radius or, with
- * `scatter`, |x - x_j| < h_j; dx = x - x_j is stored with each, in tree order.
+ * `scatter`, |x - x_j| < h_j, with their squared distances, in tree order.
  * Leaves out of this particle's reach are skipped by their box. */
 int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const double pos[DIM],
                double radius, int scatter, struct ngb_list *list)
@@ -327,12 +332,12 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
         total += t->nodes[ranges->leaf[k]].count;
     if (list_reserve(list, total))
         return -1;
-    double r2max = radius * radius;
+    double r2max = radius * radius, point[DIM] = {0.0};
     int n = 0;
     for (int k = 0; k < ranges->n; k++) {
         const struct node *leaf = &t->nodes[ranges->leaf[k]];
         double reach = scatter ? MAX(radius, leaf->hmax) : radius;
-        if (box_distance2(leaf, pos, pos) >= reach * reach)
+        if (box_distance2(leaf, pos, point) >= reach * reach)
             continue;
         int end = leaf->start + leaf->count;
         for (int j = leaf->start; j < end; j++) {
@@ -340,7 +345,6 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
             double r2 = 0.0;
             for (int d = 0; d < DIM; d++) {
                 double dx = nearest_image(pos[d] - XH(t, d, j));
-                list->dx[DIM * n + d] = dx;
                 r2 += dx * dx;
             }
             double hj = XH(t, DIM, j);
@@ -357,7 +361,8 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
 int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int scatter,
                struct ngb_ranges *ranges, struct ngb_list *list)
 {
-    if (ngb_collect(t, pos, pos, radius, scatter, ranges))
+    double point[DIM] = {0.0};
+    if (ngb_collect(t, pos, point, radius, scatter, ranges))
         return -1;
     return ngb_select(t, ranges, pos, radius, scatter, list);
 }
@@ -433,42 +438,26 @@ int ngb_transpose(struct tree *t)
     return 0;
 }
 
-static inline void list_push(const struct tree *t, int j, const double pos[DIM],
-                             struct ngb_list *list)
-{
-    double r2 = 0.0;
-    for (int d = 0; d < DIM; d++) {
-        double dx = nearest_image(pos[d] - XH(t, d, j));
-        list->dx[DIM * list->n + d] = dx;
-        r2 += dx * dx;
-    }
-    list->idx[list->n] = j;
-    list->r2[list->n++] = r2;
-}
-
 /* Particle i's force neighbours, r_ij < max(h_i, h_j), in tree order: its gather list
- * merged with the transposed one, each j once. */
-int ngb_force_list(const struct tree *t, int i, const double pos[DIM], struct ngb_list *list)
+ * merged with the transposed one, each j once (indices only). */
+int ngb_force_list(const struct tree *t, int i, struct ngb_list *list)
 {
     const int *g = &t->gather[(size_t)i * t->gather_cap];
     const int *s = &t->scatter[t->scatter_start[i]];
     int ng = t->ngather[i], ns = t->scatter_start[i + 1] - t->scatter_start[i];
     if (list_reserve(list, ng + ns))
         return -1;
-    list->n = 0;
-    int a = 0, b = 0;
-    while (a < ng || b < ns) {
-        int j;
-        if (b == ns || (a < ng && g[a] < s[b]))
-            j = g[a++];
-        else if (a == ng || s[b] < g[a])
-            j = s[b++];
-        else {
-            j = g[a++];
-            b++;
-        }
-        list_push(t, j, pos, list);
+    int a = 0, b = 0, n = 0;
+    while (a < ng && b < ns) {
+        int gj = g[a], sj = s[b];
+        list->idx[n++] = gj < sj ? gj : sj;
+        a += gj <= sj;
+        b += sj <= gj;
     }
+    while (a < ng)
+        list->idx[n++] = g[a++];
+    while (b < ns)
+        list->idx[n++] = s[b++];
+    list->n = n;
     return 0;
 }
-
