@@ -257,6 +257,11 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
                const struct params *par, double t_end, double max_seconds);
 void run_free(struct run_state *s);
 
+/* ---- output.c: snapshot rows as text ---- */
+#define ROW_VALUE_WIDTH 25 /* "%.17g" of a double: at most 24 characters, and one more */
+size_t format_rows(const double *data, int nrow, int ncol, char *buf);
+size_t format_rows_capacity(int nrow, int ncol);
+
 /* ---- core.c: what Python needs to know about this build ---- */
 const char *build_options(void);
 int build_dimension(void);

@@ -1,5 +1,7 @@
 # cython: language_level=3, boundscheck=False, wraparound=False
 """Thin wrapper over the C core in csrc/: declarations, buffer checks, nogil calls."""
+from libc.stdlib cimport free, malloc
+
 import numpy as np
 
 cdef extern from "sph.h" nogil:
@@ -56,6 +58,8 @@ cdef extern from "sph.h" nogil:
     size_t particle_size()
     void set_default_threads()
     int get_max_threads()
+    size_t format_rows(const double *data, int nrow, int ncol, char *buf)
+    size_t format_rows_capacity(int nrow, int ncol)
 
 cdef extern from "sph.h":
     enum: PARALLEL_MIN
@@ -98,6 +102,23 @@ def particle_dtype():
         offsets.append(particle_field_offset(k))
     return np.dtype({"names": names, "formats": formats, "offsets": offsets,
                      "itemsize": particle_size()})
+
+
+def format_table(double[:, ::1] data):
+    """The rows of a table as snapshot text, "%.17g" values (see csrc/output.c)."""
+    cdef int nrow = data.shape[0], ncol = data.shape[1]
+    if nrow == 0 or ncol == 0:
+        return b"\n" * nrow
+    cdef size_t length, cap = format_rows_capacity(nrow, ncol)
+    cdef char *buf = <char *> malloc(cap)
+    if buf == NULL:
+        raise MemoryError("snapshot text")
+    try:
+        with nogil:
+            length = format_rows(&data[0, 0], nrow, ncol, buf)
+        return buf[:length]
+    finally:
+        free(buf)
 
 
 cdef particle *particle_pointer(object particles) except NULL:

@@ -335,7 +335,8 @@ def write_output(particles, k, t_out, sim, options, params, dim):
     path = f"{params['OutputFileBase']}_{k}.txt"
     names, data = snapshot_columns(particles, params["Gamma"], dim)
     write_restart(restart_path(path), particles, k, sim, options)
-    write_snapshot(path, names, data, t_out, sim.step, options, params)
+    write_snapshot(path, names, data, t_out, sim.step, options, params,
+                   format_table=core.load().format_table)
     return path
 
 
@@ -347,7 +348,7 @@ def write_crash(particles, base, sim, start_time, options, params, dim, err):
     with np.errstate(all="ignore"):  # the state may hold the NaN that stopped it
         names, data = snapshot_columns(particles, params["Gamma"], dim)
         write_snapshot(path, names, data, time, step, options, params,
-                       extra_header=[f"crash {reason}"])
+                       extra_header=[f"crash {reason}"], format_table=core.load().format_table)
     return path
 
 

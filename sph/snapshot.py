@@ -24,13 +24,16 @@ class SnapshotError(ValueError):
     """A snapshot or reference file that cannot be read as one."""
 
 
-def write_snapshot(path, columns, data, time, step, options, params, extra_header=()):
+def write_snapshot(path, columns, data, time, step, options, params, extra_header=(),
+                   format_table=None):
     """Write ``data`` (N x ncol array) with ``columns`` names atomically to ``path``.
 
     The file is first written to a temporary file in the same folder and then renamed,
-    so a crash or Ctrl-C never leaves a truncated snapshot behind.
+    so a crash or Ctrl-C never leaves a truncated snapshot behind.  ``format_table``,
+    when given, is the compiled core's formatter (sph._sph.format_table): the same text
+    as numpy.savetxt(fmt="%.17g"), many times faster.
     """
-    data = np.asarray(data, dtype=float)
+    data = np.ascontiguousarray(data, dtype=float)
     if data.ndim != 2 or data.shape[1] != len(columns):
         raise ValueError(f"data has shape {data.shape}, expected (N, {len(columns)})")
     lines = ["sph snapshot", f"time {time!r}", f"step {step}", f"options {options}"]
@@ -38,7 +41,16 @@ def write_snapshot(path, columns, data, time, step, options, params, extra_heade
     lines += list(extra_header)
     lines.append("columns " + " ".join(columns))
     header = "\n".join(lines)
-    write_table(path, data, header, fmt="%.17g")
+    if format_table is None:
+        write_table(path, data, header, fmt="%.17g")
+        return
+    with atomic_file(path, "wb") as f:
+        f.write(("# " + header.replace("\n", "\n# ") + "\n").encode())
+        for first in range(0, len(data), ROWS_PER_WRITE):
+            f.write(format_table(data[first:first + ROWS_PER_WRITE]))
+
+
+ROWS_PER_WRITE = 1 << 16  # rows formatted at a time: bounds the text held in memory
 
 
 @contextmanager
