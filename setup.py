@@ -50,9 +50,11 @@ def extension():
     flags, systype = build_configuration()
     macros = [(name, value) for name, value in flags.items()]
     # -fno-math-errno: sqrt compiles to one instruction (no errno path); results
-    # are unchanged.  No -march: the same numbers on every x86-64 machine.
-    compile_args = ["-O3", "-g", "-std=gnu11", "-fno-math-errno", "-Wall",
-                    "-Wno-unused-function"]
+    # are unchanged.  -ffp-contract=off: no fused multiply-adds where the machine has
+    # them, so that one formula gives one result wherever it is inlined (tree.c's
+    # transpose relies on it).  No -march: the same numbers on every x86-64 machine.
+    compile_args = ["-O3", "-g", "-std=gnu11", "-fno-math-errno", "-ffp-contract=off",
+                    "-Wall", "-Wno-unused-function"]
     link_args = []
     if systype == "with_omp":
         compile_args.append("-fopenmp")

@@ -206,6 +206,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
         }
     }
     t->gather_ok = !overflow && !nomem;
+    tree_update_hmax(t, P); /* the converged h, for the transpose and the force walk */
     if (overflow) { /* walk the tree in the force pass; make room for the next step */
         int most = 0;
         for (int i = 0; i < npart; i++)

@@ -110,17 +110,13 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 #endif
 }
 
-/* Acceleration, entropy rate and signal velocity of particle i from the neighbours
- * in its list (which may hold i itself). */
-static void hydro_particle(struct particle *P, int i, const struct hydro_input *in,
-                           const struct ngb_list *list, const struct params *par)
+/* Add the pairs of particle i with the n neighbours idx[] (skipping i itself). */
+static void add_pairs(const struct hydro_input *in, int i, const int *idx, int n,
+                      const struct params *par, struct pair_sums *s)
 {
-    struct particle *p = &P[i];
     const struct hydro_input *pi = &in[i];
-    double gm1 = par->Gamma - 1.0;
-    struct pair_sums s = {{0.0}, 0.0, 2.0 * pi->SoundSpeed};
-    for (int k = 0; k < list->n; k++) {
-        int j = list->idx[k];
+    for (int k = 0; k < n; k++) {
+        int j = idx[k];
         if (j == i)
             continue;
         const struct hydro_input *pj = &in[j];
@@ -129,23 +125,31 @@ static void hydro_particle(struct particle *P, int i, const struct hydro_input *
             dx[d] = nearest_image(pi->Pos[d] - pj->Pos[d]);
             r2 += dx[d] * dx[d];
         }
-        hydro_pair(pi, pj, dx, sqrt(r2), par, &s);
+        hydro_pair(pi, pj, dx, sqrt(r2), par, s);
     }
+}
+
+/* Acceleration, entropy rate and signal velocity of particle i from its sums. */
+static void finish_particle(struct particle *p, const struct pair_sums *s,
+                            const struct params *par)
+{
+    double gm1 = par->Gamma - 1.0;
     for (int d = 0; d < DIM; d++)
-        p->Acc[d] = s.acc[d];
+        p->Acc[d] = s->acc[d];
     double rho_gm1 = pow(p->Density, gm1);
-    p->DtEntropy = 0.5 * gm1 / rho_gm1 * s.dt_entropy; /* dA = (gamma-1)/rho^(gamma-1) du */
+    p->DtEntropy = 0.5 * gm1 / rho_gm1 * s->dt_entropy; /* dA = (gamma-1)/rho^(gamma-1) du */
 #ifdef AC
-    p->DtEntropy += s.du_cond / rho_gm1; /* du_cond carries its (gamma-1) */
+    p->DtEntropy += s->du_cond / rho_gm1; /* du_cond carries its (gamma-1) */
 #endif
-    p->MaxSignalVel = s.vsig_max;
+    p->MaxSignalVel = s->vsig_max;
 #ifdef REDUCEVISC
     p->DtAlpha = alpha_rate(p, par);
 #endif
 }
 
-/* Gather + scatter neighbours (r < max(h_i, h_j)): from the density pass's lists, or,
- * when one of those overflowed, from the tree, collected once per group. */
+/* Gather + scatter neighbours (r < max(h_i, h_j)): particle i's gather list and the
+ * one-sided rest from the transpose (tree.c), or, when a gather list overflowed,
+ * from the tree, collected once per group. */
 int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                         const struct tree *t)
 {
@@ -161,10 +165,11 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
         if (t->gather_ok) {
 #pragma omp for schedule(dynamic, 64)
             for (int i = 0; i < npart; i++) {
-                if (ngb_force_list(t, i, &w->list))
-                    nomem = 1;
-                else
-                    hydro_particle(P, i, in, &w->list, par);
+                struct pair_sums s = {{0.0}, 0.0, 2.0 * in[i].SoundSpeed};
+                add_pairs(in, i, &t->gather[(size_t)i * t->gather_cap], t->ngather[i], par, &s);
+                add_pairs(in, i, &t->scatter[t->scatter_start[i]],
+                          t->scatter_start[i + 1] - t->scatter_start[i], par, &s);
+                finish_particle(&P[i], &s, par);
             }
         } else {
 #pragma omp for schedule(dynamic, 2)
@@ -179,7 +184,9 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                         nomem = 1;
                         break;
                     }
-                    hydro_particle(P, i, in, &w->list, par);
+                    struct pair_sums s = {{0.0}, 0.0, 2.0 * in[i].SoundSpeed};
+                    add_pairs(in, i, w->list.idx, w->list.n, par, &s);
+                    finish_particle(&P[i], &s, par);
                 }
             }
         }

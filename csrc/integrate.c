@@ -100,7 +100,6 @@ static int compute_forces(struct run_state *s, struct particle *P, int npart,
     if (compute_density(P, npart, par, &s->tree, &s->err))
         return -1;
     compute_eos(P, npart, par);
-    tree_update_hmax(&s->tree, P);
     if (compute_hydro_force(P, npart, par, &s->tree))
         return fail(s, RUN_NO_MEMORY, "out of memory in the neighbour search");
     return 0;
@@ -199,7 +198,6 @@ int run_init(struct run_state *s, struct particle *P, int npart, const struct pa
         }
     }
     compute_eos(P, npart, par);
-    tree_update_hmax(&s->tree, P);
     if (compute_hydro_force(P, npart, par, &s->tree))
         return fail(s, RUN_NO_MEMORY, "out of memory in the neighbour search");
     s->Dt = global_timestep(P, npart, par);

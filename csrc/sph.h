@@ -182,8 +182,9 @@ struct tree {
     struct ngb_work *work; /* one per thread */
     int nwork;
     /* The density pass keeps each particle's gather list (j != i with r_ij < h_i, in
-     * tree order) for the force pass, which adds the transposed lists (the i that
-     * have j inside their h) instead of walking the tree again. */
+     * tree order) for the force pass, which adds the one-sided part of the transposed
+     * lists (the i that have j inside their h but are outside h_j) instead of walking
+     * the tree again. */
     int *gather, *ngather; /* gather[i * gather_cap + k], k < ngather[i] */
     int gather_cap;
     int gather_ok;            /* 0 when a list overflowed: the force walks the tree */
@@ -206,7 +207,6 @@ int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int s
                struct ngb_ranges *ranges, struct ngb_list *list);
 int ngb_reserve_gather(struct tree *t, int cap);
 int ngb_transpose(struct tree *t);
-int ngb_force_list(const struct tree *t, int i, struct ngb_list *list);
 
 /* ---- density.c ---- */
 struct run_error;

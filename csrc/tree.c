@@ -24,8 +24,8 @@
 
 #include "sph.h"
 
-#define LEAF_SIZE 8   /* particles per leaf: the unit of the per-particle box test */
-#define GROUP_SIZE 32 /* particles per group: the unit of one tree walk */
+#define LEAF_SIZE 12   /* particles per leaf: the unit of the per-particle box test */
+#define GROUP_SIZE 16 /* particles per group: the unit of one tree walk */
 /* t->xh holds, in tree order, DIM arrays of coordinates and one of h (SoA):
  * coordinate d of particle j is xh[d * npart + j], its h is xh[DIM * npart + j]. */
 #define XH(t, d, j) ((t)->xh[(size_t)(d) * (t)->npart + (j)])
@@ -321,6 +321,19 @@ static int list_reserve(struct ngb_list *list, int n)
     return 0;
 }
 
+/* Squared distance from pos to particle j (minimum image).  Every neighbour test
+ * computes it here, so that the transpose below decides "is i in j's list" exactly
+ * as j's own search did. */
+static inline double distance2_to(const struct tree *t, const double pos[DIM], int j)
+{
+    double r2 = 0.0;
+    for (int d = 0; d < DIM; d++) {
+        double dx = nearest_image(pos[d] - XH(t, d, j));
+        r2 += dx * dx;
+    }
+    return r2;
+}
+
 /* From the collected leaves, the particles j with |x - x_j| < radius or, with
  * `scatter`, |x - x_j| < h_j, with their squared distances, in tree order.
  * Leaves out of this particle's reach are skipped by their box. */
@@ -342,12 +355,7 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
         int end = leaf->start + leaf->count;
         for (int j = leaf->start; j < end; j++) {
             /* branch-free: always write slot n, keep it only if j is a neighbour */
-            double r2 = 0.0;
-            for (int d = 0; d < DIM; d++) {
-                double dx = nearest_image(pos[d] - XH(t, d, j));
-                r2 += dx * dx;
-            }
-            double hj = XH(t, DIM, j);
+            double r2 = distance2_to(t, pos, j), hj = XH(t, DIM, j);
             list->idx[n] = j;
             list->r2[n] = r2;
             n += (r2 < r2max) | (scatter & (r2 < hj * hj));
@@ -387,23 +395,42 @@ int ngb_reserve_gather(struct tree *t, int cap)
     return 0;
 }
 
-/* The transpose of the gather lists: for each j, the i (ascending) with r_ij < h_i,
- * in compressed rows.  Each thread counts and then fills for its own block of i;
- * blocks are in order, so every row comes out sorted whatever the thread count. */
+/* Whether j's gather list holds i: r_ij < h_j, decided as density.c decided it (the
+ * distance from j's position, its square root, against j's converged h). */
+static inline int in_gather_list_of(const struct tree *t, int j, int i)
+{
+    double pos[DIM];
+    for (int d = 0; d < DIM; d++)
+        pos[d] = XH(t, d, j);
+    return sqrt(distance2_to(t, pos, i)) < XH(t, DIM, j);
+}
+
+/* The force pass's scatter neighbours that are not gather neighbours: for each j,
+ * the i (ascending) with h_j <= r_ij < h_i, which have j in their gather list while j
+ * does not have them in its own.  With j's gather list these are all of j's force
+ * neighbours (r < max(h_i, h_j)), each once.  Compressed rows; each
+ * thread counts and then fills for its own block of i, blocks in order, so every row
+ * comes out sorted whatever the thread count.  Needs the converged h in t->xh
+ * (tree_update_hmax). */
 int ngb_transpose(struct tree *t)
 {
     int n = t->npart, *start = t->scatter_start;
     size_t total = 0;
     for (int i = 0; i < n; i++)
         total += (size_t)t->ngather[i];
-    if (total > t->scatter_cap) {
+    if (total > t->scatter_cap) { /* room for the worst case, every entry one-sided */
         int *rows = realloc(t->scatter, sizeof(int) * total);
         if (!rows)
             return -1;
         t->scatter = rows;
         t->scatter_cap = total;
     }
-#pragma omp parallel if (n > PARALLEL_MIN) default(none) shared(t, n, start)
+    /* locals, so that the stores below cannot alias them and force reloads */
+    const int *gather = t->gather, *ngather = t->ngather;
+    int *scatter = t->scatter, *counts = t->scatter_count;
+    size_t cap = (size_t)t->gather_cap;
+#pragma omp parallel if (n > PARALLEL_MIN) default(none) \
+    shared(t, n, start, gather, ngather, scatter, counts, cap)
     {
 #ifdef _OPENMP
         int me = omp_get_thread_num(), nthreads = omp_get_num_threads();
@@ -411,11 +438,13 @@ int ngb_transpose(struct tree *t)
         int me = 0, nthreads = 1;
 #endif
         int lo = (int)((long long)n * me / nthreads), hi = (int)((long long)n * (me + 1) / nthreads);
-        int *count = t->scatter_count + (size_t)me * (size_t)n;
+        int *count = counts + (size_t)me * (size_t)n;
         memset(count, 0, sizeof(int) * (size_t)n);
-        for (int i = lo; i < hi; i++)
-            for (int k = 0; k < t->ngather[i]; k++)
-                count[t->gather[(size_t)i * t->gather_cap + k]]++;
+        for (int i = lo; i < hi; i++) {
+            const int *g = gather + (size_t)i * cap;
+            for (int k = 0, m = ngather[i]; k < m; k++)
+                count[g[k]] += !in_gather_list_of(t, g[k], i);
+        }
 #pragma omp barrier
 #pragma omp single
         {
@@ -424,40 +453,19 @@ int ngb_transpose(struct tree *t)
             for (int j = 0; j < n; j++) {
                 start[j] = next;
                 for (int b = 0; b < nthreads; b++) {
-                    int *c = &t->scatter_count[(size_t)b * (size_t)n + j], m = *c;
+                    int *c = &counts[(size_t)b * (size_t)n + j], m = *c;
                     *c = next;
                     next += m;
                 }
             }
             start[n] = next;
         }
-        for (int i = lo; i < hi; i++)
-            for (int k = 0; k < t->ngather[i]; k++)
-                t->scatter[count[t->gather[(size_t)i * t->gather_cap + k]]++] = i;
+        for (int i = lo; i < hi; i++) {
+            const int *g = gather + (size_t)i * cap;
+            for (int k = 0, m = ngather[i]; k < m; k++)
+                if (!in_gather_list_of(t, g[k], i))
+                    scatter[count[g[k]]++] = i;
+        }
     }
-    return 0;
-}
-
-/* Particle i's force neighbours, r_ij < max(h_i, h_j), in tree order: its gather list
- * merged with the transposed one, each j once (indices only). */
-int ngb_force_list(const struct tree *t, int i, struct ngb_list *list)
-{
-    const int *g = &t->gather[(size_t)i * t->gather_cap];
-    const int *s = &t->scatter[t->scatter_start[i]];
-    int ng = t->ngather[i], ns = t->scatter_start[i + 1] - t->scatter_start[i];
-    if (list_reserve(list, ng + ns))
-        return -1;
-    int a = 0, b = 0, n = 0;
-    while (a < ng && b < ns) {
-        int gj = g[a], sj = s[b];
-        list->idx[n++] = gj < sj ? gj : sj;
-        a += gj <= sj;
-        b += sj <= gj;
-    }
-    while (a < ng)
-        list->idx[n++] = g[a++];
-    while (b < ns)
-        list->idx[n++] = s[b++];
-    list->n = n;
     return 0;
 }
