@@ -19,12 +19,12 @@
 #define H_MAX_ITER 200
 
 /* g(h) and dg/dh over the gathered neighbours (r[k] their distances). */
-static void constraint(const struct particle *P, const struct ngb_list *list,
+static void constraint(const struct density_input *in, const struct ngb_list *list,
                        const double *r, double h, double target, double *g, double *dg)
 {
     double sum = 0.0, dsum = 0.0, hinv = 1.0 / h;
     for (int k = 0; k < list->n; k++) { /* w(u) = 0 from u = 1 on: no branch needed */
-        double m = P[list->idx[k]].Mass, u = r[k] * hinv;
+        double m = in[list->idx[k]].Mass, u = r[k] * hinv;
         sum += m * kernel_shape(u);
         dsum -= m * kernel_shape_deriv(u) * u * hinv;
     }
@@ -56,7 +56,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
             double g, dg;
-            constraint(P, &w->list, r, h, target, &g, &dg);
+            constraint(t->density, &w->list, r, h, target, &g, &dg);
             if (fabs(g) <= H_TOLERANCE * target) {
                 P[i].Hsml = h;
                 return 0;
@@ -98,9 +98,9 @@ static void keep_inside(struct ngb_list *list, double h)
  * its converged h.  The sums run over the dimensionless w(u), w'(u); the factors of
  * h are applied once at the end:  W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',
  * dW/dh = -sigma h^-(D+1) (D w + u w'). */
-static void density_sums(struct particle *P, int i, const struct ngb_list *list)
+static void density_sums(struct particle *pi, const struct density_input *in,
+                         const struct ngb_list *list)
 {
-    struct particle *pi = &P[i];
     double h = pi->Hsml, hinv = 1.0 / h;
     double sum_w = 0.0, sum_dh = 0.0, div = 0.0;
 #if DIM == 2
@@ -110,7 +110,7 @@ static void density_sums(struct particle *P, int i, const struct ngb_list *list)
 #endif
     for (int k = 0; k < list->n; k++) {
         double r = list->r2[k]; /* holds the distance after solve_hsml */
-        const struct particle *pj = &P[list->idx[k]];
+        const struct density_input *pj = &in[list->idx[k]];
         double u = r * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
         sum_w += pj->Mass * w;
         sum_dh += pj->Mass * (DIM * w + u * dw);
@@ -162,6 +162,15 @@ static int store_gather_list(struct tree *t, int i, const struct ngb_list *list)
     return n > cap;
 }
 
+static void pack_density_input(struct density_input *in, const struct particle *p)
+{
+    for (int d = 0; d < DIM; d++) {
+        in->Pos[d] = p->Pos[d];
+        in->VelPred[d] = p->VelPred[d];
+    }
+    in->Mass = p->Mass;
+}
+
 int compute_density(struct particle *P, int npart, const struct params *par,
                     struct tree *t, struct run_error *err)
 {
@@ -176,7 +185,10 @@ int compute_density(struct particle *P, int npart, const struct params *par,
     reduction(min : failed) reduction(| : nomem, overflow)
     {
         struct ngb_work *w = ngb_thread_work(t);
-#pragma omp for schedule(dynamic, 2)
+#pragma omp for schedule(static)
+        for (int i = 0; i < npart; i++)
+            pack_density_input(&t->density[i], &P[i]);
+#pragma omp for schedule(dynamic, 16)
         for (int g = 0; g < t->ngroups; g++) {
             const struct node *group = &t->nodes[t->groups[g]];
             int first = group->start, end = group->start + group->count;
@@ -200,7 +212,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                 if (status == -1 && i < failed)
                     failed = i;
                 keep_inside(&w->list, P[i].Hsml);
-                density_sums(P, i, &w->list);
+                density_sums(&P[i], t->density, &w->list);
                 overflow |= store_gather_list(t, i, &w->list);
             }
         }

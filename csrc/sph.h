@@ -141,6 +141,15 @@ struct ngb_list {
     double *r2;
 };
 
+/* What the density loop reads of a neighbour, packed in tree order: it is never
+ * written while the loop runs, so threads that read the same neighbours do not
+ * contend for the cache lines of the particles being written (density.c). */
+struct density_input {
+    double Pos[DIM];
+    double VelPred[DIM];
+    double Mass;
+};
+
 /* What the force loop reads of a particle, packed in tree order so that the
  * neighbours of a particle are a few cache lines, with the per-particle divisions
  * done once (hydro.c). */
@@ -167,6 +176,21 @@ struct ngb_work {
     struct ngb_ranges group;  /* leaves near the current group */
     struct ngb_ranges single; /* leaves near one particle (re-gathers) */
     struct ngb_list list;
+    char pad[64]; /* the counts above change all the time: keep each thread's on
+                     cache lines of their own, or the threads slow each other down */
+};
+
+/* Nodes in preorder: the top of the tree, or the subtrees one thread built (tree.c). */
+struct node_buffer {
+    struct node *nodes;
+    int n, cap;
+};
+
+/* A subtree left for a thread while the top of the tree is built. */
+struct subtree_job {
+    int start, count, depth;
+    double centre[DIM], half;
+    int worker, first, nnodes; /* where it was built */
 };
 
 struct tree {
@@ -175,6 +199,13 @@ struct tree {
     int *groups; /* nodes of at most GROUP_SIZE particles whose parent has more,
                     in Morton order: the loops walk the tree once per group */
     int ngroups;
+    /* scratch of the build: the top of the tree, with a placeholder node for each
+     * subtree left to the threads, and each thread's subtrees */
+    struct node_buffer top, *parts;
+    struct subtree_job *jobs;
+    int njobs, maxjobs;
+    int *final; /* final index of each top node */
+    int final_cap;
     double *xh;  /* positions and h in tree order, as DIM + 1 arrays (see tree.c) */
     int *order;               /* scratch: particle permutation */
     struct particle *scratch; /* scratch: reordered particles */
@@ -191,7 +222,8 @@ struct tree {
     int *scatter_start, *scatter; /* the transpose, compressed rows */
     int *scatter_count;           /* scratch: per-thread counts for the transpose */
     size_t scatter_cap;
-    struct hydro_input *hydro; /* scratch: the force loop's input */
+    struct density_input *density; /* scratch: the density loop's input */
+    struct hydro_input *hydro;     /* scratch: the force loop's input */
 };
 
 int tree_alloc(struct tree *t, int npart);

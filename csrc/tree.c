@@ -48,9 +48,11 @@ int tree_alloc(struct tree *t, int npart)
     t->order = malloc(sizeof(int) * (size_t)(2 * npart + 1));
     t->scratch = malloc(sizeof(struct particle) * (size_t)(npart + 1));
     t->work = calloc((size_t)t->nwork, sizeof(struct ngb_work));
+    t->parts = calloc((size_t)t->nwork, sizeof(struct node_buffer));
+    t->density = malloc(sizeof(struct density_input) * (size_t)(npart + 1));
     t->hydro = malloc(sizeof(struct hydro_input) * (size_t)(npart + 1));
     if (!t->nodes || !t->groups || !t->xh || !t->order || !t->scratch || !t->work ||
-        !t->hydro) {
+        !t->parts || !t->density || !t->hydro) {
         tree_free(t);
         return -1;
     }
@@ -68,6 +70,12 @@ void tree_free(struct tree *t)
         free(t->work[k].list.r2);
     }
     free(t->work);
+    for (int k = 0; t->parts && k < t->nwork; k++)
+        free(t->parts[k].nodes);
+    free(t->parts);
+    free(t->top.nodes);
+    free(t->jobs);
+    free(t->final);
     free(t->gather);
     free(t->ngather);
     free(t->scatter_start);
@@ -78,6 +86,7 @@ void tree_free(struct tree *t)
     free(t->xh);
     free(t->order);
     free(t->scratch);
+    free(t->density);
     free(t->hydro);
     memset(t, 0, sizeof(*t));
 }
@@ -91,17 +100,17 @@ struct ngb_work *ngb_thread_work(const struct tree *t)
 #endif
 }
 
-static int new_node(struct tree *t)
+static int new_node(struct node_buffer *b)
 {
-    if (t->nnodes == t->maxnodes) {
-        int grown = 2 * t->maxnodes;
-        struct node *nodes = realloc(t->nodes, sizeof(struct node) * (size_t)grown);
+    if (b->n == b->cap) {
+        int grown = b->cap ? 2 * b->cap : 64;
+        struct node *nodes = realloc(b->nodes, sizeof(struct node) * (size_t)grown);
         if (!nodes)
             return -1;
-        t->nodes = nodes;
-        t->maxnodes = grown;
+        b->nodes = nodes;
+        b->cap = grown;
     }
-    return t->nnodes++;
+    return b->n++;
 }
 
 /* Bounding box and hmax of a node's particles (indices through `order`).  The box
@@ -151,27 +160,42 @@ static void sort_leaf_by_id(int *idx, int count, const struct particle *P)
 }
 
 /* Build the subtree of `count` particles order[start...] in the cell of the given
- * centre and half-width; returns 0, or -1 when out of memory. */
-static int build_node(struct tree *t, const struct particle *P, int start, int count,
-                      const double centre[DIM], double half, int depth, int in_group)
+ * centre and half-width into b, in preorder.  A subtree of at most `split` particles
+ * (split > 0) is not built but left as a job, with a placeholder node (leaf = -1,
+ * skip = the job's number).  Returns 0, or -1 when out of memory. */
+static int build_node(struct tree *t, struct node_buffer *b, const struct particle *P,
+                      int start, int count, const double centre[DIM], double half,
+                      int depth, int split)
 {
-    int k = new_node(t);
+    int k = new_node(b);
     if (k < 0)
         return -1;
-    struct node *nd = &t->nodes[k];
+    struct node *nd = &b->nodes[k];
     nd->start = start;
     nd->count = count;
+    if (count <= split) {
+        if (t->njobs == t->maxjobs) {
+            int grown = t->maxjobs ? 2 * t->maxjobs : 64;
+            struct subtree_job *jobs = realloc(t->jobs, sizeof(*jobs) * (size_t)grown);
+            if (!jobs)
+                return -1;
+            t->jobs = jobs;
+            t->maxjobs = grown;
+        }
+        struct subtree_job *job = &t->jobs[t->njobs];
+        *job = (struct subtree_job){.start = start, .count = count, .depth = depth, .half = half};
+        memcpy(job->centre, centre, sizeof(job->centre));
+        nd->leaf = -1;
+        nd->skip = t->njobs++;
+        return 0;
+    }
     node_bounds(nd, P, t->order);
     nd->leaf = count <= LEAF_SIZE || depth >= MAX_DEPTH;
     if (nd->leaf)
         sort_leaf_by_id(t->order + start, count, P);
-    if (!in_group && (count <= GROUP_SIZE || nd->leaf)) {
-        t->groups[t->ngroups++] = k;
-        in_group = 1;
-    }
-    if (!nd->leaf) {
+    else {
         /* counting sort of the range into octants, through the second half of order */
-        int *idx = t->order + start, *tmp = t->order + t->npart;
+        int *idx = t->order + start, *tmp = t->order + t->npart + start;
         int first[NCHILD + 1] = {0};
         for (int m = 0; m < count; m++)
             first[octant(P[idx[m]].Pos, centre) + 1]++;
@@ -191,11 +215,91 @@ static int build_node(struct tree *t, const struct particle *P, int start, int c
             double sub[DIM];
             for (int d = 0; d < DIM; d++)
                 sub[d] = centre[d] + ((c >> d) & 1 ? 0.5 : -0.5) * half;
-            if (build_node(t, P, start + first[c], n, sub, 0.5 * half, depth + 1, in_group))
+            if (build_node(t, b, P, start + first[c], n, sub, 0.5 * half, depth + 1, split))
                 return -1;
         }
     }
-    t->nodes[k].skip = t->nnodes; /* nodes may have moved in realloc */
+    b->nodes[k].skip = b->n; /* nodes may have moved in realloc */
+    return 0;
+}
+
+/* Build the jobs' subtrees, each thread into its own buffer; returns 0 or -1. */
+static int build_subtrees(struct tree *t, const struct particle *P)
+{
+    int failed = 0;
+    for (int w = 0; w < t->nwork; w++)
+        t->parts[w].n = 0;
+#pragma omp parallel for if (t->njobs > 1) schedule(dynamic, 1) default(none) shared(t, P) \
+    reduction(| : failed)
+    for (int j = 0; j < t->njobs; j++) {
+#ifdef _OPENMP
+        int me = omp_get_thread_num();
+#else
+        int me = 0;
+#endif
+        struct subtree_job *job = &t->jobs[j];
+        struct node_buffer *b = &t->parts[me];
+        job->worker = me;
+        job->first = b->n;
+        failed |= build_node(t, b, P, job->start, job->count, job->centre, job->half,
+                             job->depth, 0) != 0;
+        job->nnodes = b->n - job->first;
+    }
+    return failed ? -1 : 0;
+}
+
+/* The final tree: the top's nodes in preorder with each placeholder replaced by its
+ * subtree, skips moved to the final numbering; then the groups, the first nodes down
+ * each path with at most GROUP_SIZE particles (or a leaf).  The result is the tree a
+ * serial build makes, however the subtrees were shared out. */
+static int assemble_tree(struct tree *t)
+{
+    const struct node_buffer *top = &t->top;
+    if (top->n + 1 > t->final_cap) {
+        int *final = realloc(t->final, sizeof(int) * (size_t)(top->cap + 1));
+        if (!final)
+            return -1;
+        t->final = final;
+        t->final_cap = top->cap + 1;
+    }
+    int *final = t->final, total = 0;
+    for (int k = 0; k < top->n; k++) {
+        final[k] = total;
+        total += top->nodes[k].leaf < 0 ? t->jobs[top->nodes[k].skip].nnodes : 1;
+    }
+    final[top->n] = total;
+    if (total > t->maxnodes) {
+        struct node *nodes = realloc(t->nodes, sizeof(struct node) * (size_t)total);
+        if (!nodes)
+            return -1;
+        t->nodes = nodes;
+        t->maxnodes = total;
+    }
+    for (int k = 0; k < top->n; k++) {
+        const struct node *nd = &top->nodes[k];
+        if (nd->leaf >= 0) {
+            t->nodes[final[k]] = *nd;
+            t->nodes[final[k]].skip = final[nd->skip];
+            continue;
+        }
+        const struct subtree_job *job = &t->jobs[nd->skip];
+        const struct node *part = &t->parts[job->worker].nodes[job->first];
+        int shift = final[k] - job->first;
+        for (int m = 0; m < job->nnodes; m++) {
+            t->nodes[final[k] + m] = part[m];
+            t->nodes[final[k] + m].skip += shift;
+        }
+    }
+    t->nnodes = total;
+    t->ngroups = 0;
+    for (int k = 0; k < total;) {
+        const struct node *nd = &t->nodes[k];
+        if (nd->count <= GROUP_SIZE || nd->leaf) {
+            t->groups[t->ngroups++] = k;
+            k = nd->skip;
+        } else
+            k++;
+    }
     return 0;
 }
 
@@ -217,18 +321,28 @@ int tree_build(struct tree *t, struct particle *P, int npart)
         centre[d] = 0.5 * (lo[d] + hi[d]);
         half = MAX(half, 0.5 * (hi[d] - lo[d]));
     }
-    t->nnodes = t->ngroups = 0;
-    if (build_node(t, P, 0, npart, centre, half * (1.0 + 1e-12) + 1e-300, 0, 0))
+    /* the top serially; below it, subtrees of at most `split` particles in parallel */
+    int split = t->nwork > 1 && npart > PARALLEL_MIN ? MAX(GROUP_SIZE, npart / (8 * t->nwork)) : 0;
+    t->top.n = t->njobs = 0;
+    if (build_node(t, &t->top, P, 0, npart, centre, half * (1.0 + 1e-12) + 1e-300, 0, split) ||
+        build_subtrees(t, P) || assemble_tree(t))
         return -1;
 
     /* permute the particles into leaf (Morton) order */
-    for (int k = 0; k < npart; k++)
-        t->scratch[k] = P[t->order[k]];
-    memcpy(P, t->scratch, sizeof(struct particle) * (size_t)npart);
-    for (int i = 0; i < npart; i++) {
-        for (int d = 0; d < DIM; d++)
-            XH(t, d, i) = P[i].Pos[d];
-        XH(t, DIM, i) = P[i].Hsml;
+    struct particle *scratch = t->scratch;
+    const int *order = t->order;
+#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, npart, scratch, order)
+    {
+#pragma omp for schedule(static)
+        for (int k = 0; k < npart; k++)
+            scratch[k] = P[order[k]];
+#pragma omp for schedule(static)
+        for (int i = 0; i < npart; i++) {
+            P[i] = scratch[i];
+            for (int d = 0; d < DIM; d++)
+                XH(t, d, i) = P[i].Pos[d];
+            XH(t, DIM, i) = P[i].Hsml;
+        }
     }
     return 0;
 }
