@@ -10,11 +10,12 @@ median of --repeats runs, with the spread), threads, and the error against the e
 solution -- shock tube: L1 of rho, v, P over |x| <= 0.25; Sedov: binned L1 of rho, P,
 v_r inside 1.2 r_s and the shock-radius error (outer half maximum); KH: the error of
 the seeded mode's growth rate against linear theory.  Then the 1 -> 2 thread speed-up
-of the plain run at one resolution per scene.
+of the plain run at one resolution per scene (1- and 2-thread runs alternating).
 
 Writes benchmarks/results/<scene>.csv (rows for the same options and Ngrid are
 replaced, others kept, so ladders can be run in parts) and the charts
-benchmarks/results/<scene>_error_vs_cpu.png, <scene>_cost.png and speedup.png.
+benchmarks/results/<scene>_error_vs_cpu.png, <scene>_cost.png, and speedup.csv with
+speedup.png.
 Timings are never part of the tests.
 """
 import argparse
@@ -51,13 +52,18 @@ OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"), ("REDUCEVISC+AC",
 SCENES = {
     "shocktube": dict(flag="ONE_D_SHOCKTUBE", folder="shocktube",
                       files=("shocktube", "shock_variable_alpha", "shock_ac"),
-                      ladder=(96, 200, 400, 800, 1600, 3200), quick=(96, 400, 1600),
-                      speedup=3200, changes={}),
+                      ladder=(96, 200, 400, 800, 1600, 3200, 4000), quick=(96, 400, 1600),
+                      # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
+                      # which every loop runs serially
+                      speedup=(16000, {}), changes={}),
     "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh", "kh2", "kh3"),
-               ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=128,
+               ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
     "sedov": dict(flag="THREE_D_SEDOV", folder="sedov", files=("sedov", "sedov2", "sedov3"),
-                  ladder=(16, 24, 32, 48, 64), quick=(16, 24), speedup=48, changes={}),
+                  ladder=(16, 24, 32, 48, 64), quick=(16, 24), changes={},
+                  # the speed-up run stops at t = 0.01: a quarter of the blast, a third of
+                  # the steps of the full run, so that 1-thread runs at 64^3 stay short
+                  speedup=(64, dict(MaxTime=0.01, DtOutput=0.01))),
 }
 KH_GROWTH_WINDOW = (0.1, 0.6)
 COLUMNS = ("scene", "options", "ngrid", "n", "steps", "updates", "threads", "repeats",
@@ -230,18 +236,67 @@ def chart_cost(scene, rows):
                        os.path.join(RESULTS, f"{scene}_cost.png"))
 
 
-def chart_speedup(all_rows):
-    labels, values = [], []
-    for scene, rows in all_rows.items():
-        by_threads = {r["threads"]: r for r in rows if r["options"] == "plain"
-                      and r["ngrid"] == str(SCENES[scene]["speedup"])}
-        if "1" in by_threads and "2" in by_threads:
-            labels.append(f"{scene}\nNgrid {SCENES[scene]['speedup']}")
-            values.append(as_float(by_threads["1"], "wall_s") / as_float(by_threads["2"], "wall_s"))
-    if not values:
+SPEEDUP_COLUMNS = ("scene", "ngrid", "n", "steps", "max_time", "repeats", "wall_1", "wall_2",
+                   "cpu_1", "cpu_2", "speedup", "speedup_min", "speedup_max", "load_before")
+
+
+def measure_speedup(scene, repeats):
+    """Wall time of the plain run on 1 and on 2 threads, alternating, `repeats` each;
+    the speed-up is the ratio of the medians, its spread that of the pairs."""
+    ngrid, changes = SCENES[scene]["speedup"]
+    build = build_for(scene, "plain")
+    params = param_values(scene, "plain", ngrid)
+    params.update(changes)
+    load = os.getloadavg()[0]
+    runs = {1: [], 2: []}
+    with tempfile.TemporaryDirectory(prefix="sphspeedup_") as folder:
+        write_params(folder, params)
+        for _ in range(repeats):
+            for threads in (1, 2):
+                runs[threads].append(timed_run(build, folder, threads))
+    wall = {k: [r[0] for r in v] for k, v in runs.items()}
+    cpu = {k: [r[1] for r in v] for k, v in runs.items()}
+    pairs = [w1 / w2 for w1, w2 in zip(wall[1], wall[2])]
+    row = dict(scene=scene, ngrid=ngrid, n=runs[1][0][3], steps=runs[1][0][2],
+               max_time=params["MaxTime"], repeats=repeats,
+               wall_1=statistics.median(wall[1]), wall_2=statistics.median(wall[2]),
+               cpu_1=statistics.median(cpu[1]), cpu_2=statistics.median(cpu[2]),
+               speedup=statistics.median(wall[1]) / statistics.median(wall[2]),
+               speedup_min=min(pairs), speedup_max=max(pairs), load_before=load)
+    print(f"{scene:9s} speed-up at Ngrid {ngrid} (t = {row['max_time']}): wall "
+          f"{row['wall_1']:.2f} s on 1 thread, {row['wall_2']:.2f} s on 2: "
+          f"{row['speedup']:.2f} (pairs {row['speedup_min']:.2f}..{row['speedup_max']:.2f}), "
+          f"load average before {load:.2f}", flush=True)
+    return row
+
+
+def write_speedup(row):
+    path = os.path.join(RESULTS, "speedup.csv")
+    rows = []
+    if os.path.exists(path):
+        with open(path) as f:
+            rows = [r for r in csv.DictReader(f) if r["scene"] != row["scene"]]
+    rows.append(row)
+    rows.sort(key=lambda r: list(SCENES).index(r["scene"]))
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=SPEEDUP_COLUMNS)
+        writer.writeheader()
+        writer.writerows({k: r.get(k, "") for k in SPEEDUP_COLUMNS} for r in rows)
+    return path
+
+
+def chart_speedup():
+    path = os.path.join(RESULTS, "speedup.csv")
+    if not os.path.exists(path):
         return None
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    labels = [f"{r['scene']}\nNgrid {r['ngrid']}" for r in rows]
+    values = [float(r["speedup"]) for r in rows]
+    spread = np.array([[v - float(r["speedup_min"]), float(r["speedup_max"]) - v]
+                       for r, v in zip(rows, values)]).T
     fig, ax = plt.subplots(figsize=(5, 3.5), layout="constrained")
-    ax.bar(labels, values, color="C0")
+    ax.bar(labels, values, color="C0", yerr=spread, capsize=4)
     ax.axhline(2.0, color="k", ls=":", lw=1)
     ax.set_ylabel("wall time, 1 thread / 2 threads")
     ax.set_title("OpenMP speed-up, plain runs")
@@ -281,11 +336,11 @@ def main(argv=None):
         ladder = args.ngrid or (spec["quick"] if args.quick else spec["ladder"])
         rows = [measure(scene, o, n, repeats, args.threads) for o in args.options
                 for n in ladder]
-        if not args.no_speedup and not args.quick and not args.ngrid:
-            rows.append(measure(scene, "plain", spec["speedup"], repeats, threads=1))
         merged = merge_rows(os.path.join(RESULTS, f"{scene}.csv"), rows)
         print("wrote", chart_error(scene, merged), chart_cost(scene, merged))
-    out = chart_speedup({s: read_rows(s) for s in SCENES})
+        if not args.no_speedup and not args.quick:
+            print("wrote", write_speedup(measure_speedup(scene, repeats)))
+    out = chart_speedup()
     if out:
         print("wrote", out)
     print(f"load average after {os.getloadavg()[0]:.2f}")
