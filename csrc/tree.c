@@ -1,9 +1,10 @@
 /* tree.c -- a 2^D tree (binary, quad or oct by dimension) over the particles, and the
  * neighbour search on it.
  *
- * The tree is built serially by recursive subdivision of the bounding cube; nodes are
- * stored in preorder, so a node's first child is the next node and `skip` is the node
- * after its subtree, which makes the walk stackless (as in GADGET-2's forcetree.c).
+ * The tree is built by recursive subdivision of the bounding cube, the top serially
+ * and the subtrees below it by the threads, assembled into one preorder: a node's
+ * first child is the next node and `skip` is the node after its subtree, which makes
+ * the walk stackless (as in GADGET-2's forcetree.c).
  * After the build the particles are permuted into the tree's leaf order: that is the
  * Morton (Z-order) space-filling curve, so neighbours are near in memory.
  *
