@@ -41,11 +41,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from sph import khmode, riemann, sedov_exact  # noqa: E402
 from sph.compare import l1_1d, radial_errors, shock_radius_estimates  # noqa: E402
-from sph.params import read_params  # noqa: E402
+from sph.params import read_params, write_params  # noqa: E402
 from sph.snapshot import read_snapshot  # noqa: E402
-from sph.variants import Build  # noqa: E402
+from sph.variants import built  # noqa: E402
 
 RESULTS = os.path.join(ROOT, "benchmarks", "results")
+SPEEDUP_CSV = os.path.join(RESULTS, "speedup.csv")
 BUILD_FOLDER = os.path.join(ROOT, "benchmarks", ".builds")
 OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"), ("REDUCEVISC+AC", " -DREDUCEVISC -DAC"))
 
@@ -78,7 +79,7 @@ def option_set_flags(name):
 
 def build_for(scene, options):
     opt = f"-D{SCENES[scene]['flag']}{option_set_flags(options)} -DOMP=2"
-    return Build(opt, base=BUILD_FOLDER).ensure()
+    return built(opt, base=BUILD_FOLDER)
 
 
 def param_values(scene, options, ngrid):
@@ -89,13 +90,6 @@ def param_values(scene, options, ngrid):
     params.update(spec["changes"], Ngrid=ngrid, OutputFileBase="run")
     return params
 
-
-def write_params(folder, params):
-    path = os.path.join(folder, "run.param")
-    with open(path, "w") as f:
-        for key, value in params.items():
-            f.write(f"{key} {value}\n")
-    return path
 
 
 def timed_run(build, folder, threads):
@@ -148,7 +142,7 @@ def measure(scene, options, ngrid, repeats, threads=2):
     params = param_values(scene, options, ngrid)
     walls, cpus = [], []
     with tempfile.TemporaryDirectory(prefix="sphbench_") as folder:
-        write_params(folder, params)
+        write_params(os.path.join(folder, "run.param"), params)
         for _ in range(repeats):
             wall, cpu, steps, npart = timed_run(build, folder, threads)
             walls.append(wall)
@@ -169,23 +163,31 @@ def measure(scene, options, ngrid, repeats, threads=2):
     return row
 
 
-def merge_rows(path, rows):
-    """Rows of the CSV at `path`, with those of the same (options, ngrid, threads)
-    replaced by `rows`."""
-    old = []
-    if os.path.exists(path):
-        with open(path) as f:
-            old = list(csv.DictReader(f))
-    key = lambda r: (r["options"], str(r["ngrid"]), str(r["threads"]))  # noqa: E731
+def read_csv(path):
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def merge_csv(path, rows, columns, key, order):
+    """The rows of the CSV at `path` with those of the same key(row) replaced by
+    `rows`, sorted by order(row); written back, and returned all as text, as the
+    charts read them."""
     new_keys = {key(r) for r in rows}
-    merged = [r for r in old if key(r) not in new_keys] + rows
-    merged.sort(key=lambda r: (r["options"], int(r["threads"]), int(r["ngrid"])))
+    merged = [r for r in read_csv(path) if key(r) not in new_keys] + rows
+    merged = sorted(({k: str(r.get(k, "")) for k in columns} for r in merged), key=order)
     with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
-        for r in merged:
-            writer.writerow({k: r.get(k, "") for k in COLUMNS})
-    return read_rows(os.path.basename(path)[:-4])  # all as text, as the charts read them
+        writer.writerows(merged)
+    return merged
+
+
+def merge_ladder(scene, rows):
+    return merge_csv(os.path.join(RESULTS, f"{scene}.csv"), rows, COLUMNS,
+                     key=lambda r: (r["options"], str(r["ngrid"]), str(r["threads"])),
+                     order=lambda r: (r["options"], int(r["threads"]), int(r["ngrid"])))
 
 
 def as_float(row, key):
@@ -250,7 +252,7 @@ def measure_speedup(scene, repeats):
     load = os.getloadavg()[0]
     runs = {1: [], 2: []}
     with tempfile.TemporaryDirectory(prefix="sphspeedup_") as folder:
-        write_params(folder, params)
+        write_params(os.path.join(folder, "run.param"), params)
         for _ in range(repeats):
             for threads in (1, 2):
                 runs[threads].append(timed_run(build, folder, threads))
@@ -270,27 +272,14 @@ def measure_speedup(scene, repeats):
     return row
 
 
-def write_speedup(row):
-    path = os.path.join(RESULTS, "speedup.csv")
-    rows = []
-    if os.path.exists(path):
-        with open(path) as f:
-            rows = [r for r in csv.DictReader(f) if r["scene"] != row["scene"]]
-    rows.append(row)
-    rows.sort(key=lambda r: list(SCENES).index(r["scene"]))
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=SPEEDUP_COLUMNS)
-        writer.writeheader()
-        writer.writerows({k: r.get(k, "") for k in SPEEDUP_COLUMNS} for r in rows)
-    return path
+def merge_speedup(row):
+    return merge_csv(SPEEDUP_CSV, [row], SPEEDUP_COLUMNS, key=lambda r: r["scene"],
+                     order=lambda r: list(SCENES).index(r["scene"]))
 
 
-def chart_speedup():
-    path = os.path.join(RESULTS, "speedup.csv")
-    if not os.path.exists(path):
+def chart_speedup(rows):
+    if not rows:
         return None
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
     labels = [f"{r['scene']}\nNgrid {r['ngrid']}" for r in rows]
     values = [float(r["speedup"]) for r in rows]
     spread = np.array([[v - float(r["speedup_min"]), float(r["speedup_max"]) - v]
@@ -304,14 +293,6 @@ def chart_speedup():
     fig.savefig(out, dpi=80)
     plt.close(fig)
     return out
-
-
-def read_rows(scene):
-    path = os.path.join(RESULTS, f"{scene}.csv")
-    if not os.path.exists(path):
-        return []
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 def main(argv=None):
@@ -336,11 +317,12 @@ def main(argv=None):
         ladder = args.ngrid or (spec["quick"] if args.quick else spec["ladder"])
         rows = [measure(scene, o, n, repeats, args.threads) for o in args.options
                 for n in ladder]
-        merged = merge_rows(os.path.join(RESULTS, f"{scene}.csv"), rows)
+        merged = merge_ladder(scene, rows)
         print("wrote", chart_error(scene, merged), chart_cost(scene, merged))
         if not args.no_speedup and not args.quick:
-            print("wrote", write_speedup(measure_speedup(scene, repeats)))
-    out = chart_speedup()
+            merge_speedup(measure_speedup(scene, repeats))
+            print("wrote", SPEEDUP_CSV)
+    out = chart_speedup(read_csv(SPEEDUP_CSV))
     if out:
         print("wrote", out)
     print(f"load average after {os.getloadavg()[0]:.2f}")

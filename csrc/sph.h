@@ -221,7 +221,7 @@ struct tree {
     int gather_ok;            /* 0 when a list overflowed: the force walks the tree */
     int *scatter_start, *scatter; /* the transpose, compressed rows */
     int *scatter_count;           /* scratch: per-thread counts for the transpose */
-    size_t scatter_cap;
+    int scatter_cap;
     struct density_input *density; /* scratch: the density loop's input */
     struct hydro_input *hydro;     /* scratch: the force loop's input */
 };

@@ -101,16 +101,26 @@ struct ngb_work *ngb_thread_work(const struct tree *t)
 #endif
 }
 
+/* Room for `need` elements of `size` bytes in *p, whose capacity is *cap, growing by
+ * doubling (only while a run warms up: steps after the first allocate nothing).
+ * Returns 0, or -1 when out of memory, *p then unchanged. */
+static int reserve(void **p, int *cap, int need, size_t size)
+{
+    if (need <= *cap)
+        return 0;
+    int grown = MAX(need, MAX(2 * *cap, 64));
+    void *q = realloc(*p, size * (size_t)grown);
+    if (!q)
+        return -1;
+    *p = q;
+    *cap = grown;
+    return 0;
+}
+
 static int new_node(struct node_buffer *b)
 {
-    if (b->n == b->cap) {
-        int grown = b->cap ? 2 * b->cap : 64;
-        struct node *nodes = realloc(b->nodes, sizeof(struct node) * (size_t)grown);
-        if (!nodes)
-            return -1;
-        b->nodes = nodes;
-        b->cap = grown;
-    }
+    if (reserve((void **)&b->nodes, &b->cap, b->n + 1, sizeof(struct node)))
+        return -1;
     return b->n++;
 }
 
@@ -175,14 +185,8 @@ static int build_node(struct tree *t, struct node_buffer *b, const struct partic
     nd->start = start;
     nd->count = count;
     if (count <= split) {
-        if (t->njobs == t->maxjobs) {
-            int grown = t->maxjobs ? 2 * t->maxjobs : 64;
-            struct subtree_job *jobs = realloc(t->jobs, sizeof(*jobs) * (size_t)grown);
-            if (!jobs)
-                return -1;
-            t->jobs = jobs;
-            t->maxjobs = grown;
-        }
+        if (reserve((void **)&t->jobs, &t->maxjobs, t->njobs + 1, sizeof(*t->jobs)))
+            return -1;
         struct subtree_job *job = &t->jobs[t->njobs];
         *job = (struct subtree_job){.start = start, .count = count, .depth = depth, .half = half};
         memcpy(job->centre, centre, sizeof(job->centre));
@@ -256,26 +260,16 @@ static int build_subtrees(struct tree *t, const struct particle *P)
 static int assemble_tree(struct tree *t)
 {
     const struct node_buffer *top = &t->top;
-    if (top->n + 1 > t->final_cap) {
-        int *final = realloc(t->final, sizeof(int) * (size_t)(top->cap + 1));
-        if (!final)
-            return -1;
-        t->final = final;
-        t->final_cap = top->cap + 1;
-    }
+    if (reserve((void **)&t->final, &t->final_cap, top->n + 1, sizeof(int)))
+        return -1;
     int *final = t->final, total = 0;
     for (int k = 0; k < top->n; k++) {
         final[k] = total;
         total += top->nodes[k].leaf < 0 ? t->jobs[top->nodes[k].skip].nnodes : 1;
     }
     final[top->n] = total;
-    if (total > t->maxnodes) {
-        struct node *nodes = realloc(t->nodes, sizeof(struct node) * (size_t)total);
-        if (!nodes)
-            return -1;
-        t->nodes = nodes;
-        t->maxnodes = total;
-    }
+    if (reserve((void **)&t->nodes, &t->maxnodes, total, sizeof(struct node)))
+        return -1;
     for (int k = 0; k < top->n; k++) {
         const struct node *nd = &top->nodes[k];
         if (nd->leaf >= 0) {
@@ -381,23 +375,10 @@ static inline double box_distance2(const struct node *nd, const double centre[DI
     return d2;
 }
 
-static int grow(void **p, size_t size, int cap)
-{
-    void *q = realloc(*p, size * (size_t)cap);
-    if (!q)
-        return -1;
-    *p = q;
-    return 0;
-}
-
 static int ranges_append(struct ngb_ranges *r, int leaf)
 {
-    if (r->n == r->cap) {
-        int cap = r->cap ? 2 * r->cap : 64;
-        if (grow((void **)&r->leaf, sizeof(int), cap))
-            return -1;
-        r->cap = cap;
-    }
+    if (reserve((void **)&r->leaf, &r->cap, r->n + 1, sizeof(int)))
+        return -1;
     r->leaf[r->n++] = leaf;
     return 0;
 }
@@ -426,14 +407,9 @@ int ngb_collect(const struct tree *t, const double centre[DIM], const double hal
 
 static int list_reserve(struct ngb_list *list, int n)
 {
-    if (n <= list->cap)
-        return 0;
-    int cap = MAX(n, 2 * list->cap);
-    if (grow((void **)&list->idx, sizeof(int), cap) ||
-        grow((void **)&list->r2, sizeof(double), cap))
-        return -1;
-    list->cap = cap;
-    return 0;
+    int cap = list->cap; /* the two arrays share it */
+    return reserve((void **)&list->idx, &cap, n, sizeof(int)) ||
+           reserve((void **)&list->r2, &list->cap, n, sizeof(double));
 }
 
 /* Squared distance from pos to particle j (minimum image).  Every neighbour test
@@ -530,16 +506,12 @@ static inline int in_gather_list_of(const struct tree *t, int j, int i)
 int ngb_transpose(struct tree *t)
 {
     int n = t->npart, *start = t->scatter_start;
-    size_t total = 0;
+    int total = 0;
     for (int i = 0; i < n; i++)
-        total += (size_t)t->ngather[i];
-    if (total > t->scatter_cap) { /* room for the worst case, every entry one-sided */
-        int *rows = realloc(t->scatter, sizeof(int) * total);
-        if (!rows)
-            return -1;
-        t->scatter = rows;
-        t->scatter_cap = total;
-    }
+        total += t->ngather[i];
+    /* room for the worst case, every entry one-sided */
+    if (reserve((void **)&t->scatter, &t->scatter_cap, total, sizeof(int)))
+        return -1;
     /* locals, so that the stores below cannot alias them and force reloads */
     const int *gather = t->gather, *ngather = t->ngather;
     int *scatter = t->scatter, *counts = t->scatter_count;

@@ -16,7 +16,7 @@ import tempfile
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from sph.variants import Build  # noqa: E402
+from sph.variants import built  # noqa: E402
 
 RUNS = {
     "shocktube": [("shocktube", "-DONE_D_SHOCKTUBE"),
@@ -37,8 +37,7 @@ def python(*args, cwd):
 
 def run_scene(scene, work):
     for name, opt in RUNS[scene]:
-        build = Build(opt + " -DOMP=2", base=os.path.join(ROOT, "benchmarks", ".builds"))
-        build.ensure()
+        build = built(opt + " -DOMP=2", base=os.path.join(ROOT, "benchmarks", ".builds"))
         shutil.copy(os.path.join(ROOT, scene, name + ".param"), work)
         result = build.run(name + ".param", work, timeout=7200)
         if result.returncode != 0:

@@ -63,6 +63,7 @@ cdef extern from "sph.h" nogil:
 
 cdef extern from "sph.h":
     enum: PARALLEL_MIN
+    enum: ENTROPY_GIVEN, ENTROPY_FROM_U, ENTROPY_FROM_P
 
 cdef extern from "kernel.h" nogil:
     void kernel_eval(double r, double h, double *wk, double *dwk)
@@ -70,7 +71,7 @@ cdef extern from "kernel.h" nogil:
 set_default_threads()
 
 OPTIONS = build_options().decode()
-ENTROPY_FROM = {"A": 0, "u": 1, "P": 2}  # enum initial_entropy in sph.h
+ENTROPY_FROM = {"A": ENTROPY_GIVEN, "u": ENTROPY_FROM_U, "P": ENTROPY_FROM_P}
 PARALLEL_MIN_PARTICLES = PARALLEL_MIN  # fewer particles than this: every loop serial
 DIMENSION = build_dimension()
 BOXSIZE = build_boxsize() or None

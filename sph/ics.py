@@ -96,7 +96,7 @@ def kelvin_helmholtz(params):
     across the periodic edge y = 0.  vy is seeded with wavelength 1/2, localised at
     the interfaces y = 1/4 and 3/4 by Gaussians of width KH_SEED["width"].  P is given
     (uniform), so that the entropy makes P = 2.5 with the SPH density exactly."""
-    gamma, ngrid = params["Gamma"], params["Ngrid"]
+    ngrid = params["Ngrid"]
     if ngrid % 2:
         raise ICError(f"Ngrid {ngrid} is odd: the KH scene needs an even Ngrid (Ngrid/2 "
                       "rows in the dense band)")

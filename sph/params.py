@@ -71,6 +71,15 @@ def _parse_lines(path, text):
         yield number, words[0], words[1]
 
 
+def write_params(path, values):
+    """Write a parameter file, one `Key value` line per entry in order: the format
+    read_params reads."""
+    with open(path, "w") as f:
+        for key, value in values.items():
+            f.write(f"{key} {value}\n")
+    return path
+
+
 def read_params(path, options):
     """Read the parameter file `path` for a build with the given OPT `options` (a set of
     names such as {"ONE_D_SHOCKTUBE", "REDUCEVISC"}); return a dict key -> value in the

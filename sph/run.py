@@ -92,9 +92,9 @@ def make_particles(sph, scene, params):
     particles["Mass"] = ic["mass"]
     particles["Hsml"] = ic["h"]
     # u or P, converted to A with the SPH density of the lattice by the core
-    particles["Entropy"] = ic["u"] if "u" in ic else ic["P"]
-    particles["ID"] = np.arange(n)
     given = "u" if "u" in ic else "P"
+    particles["Entropy"] = ic[given]
+    particles["ID"] = np.arange(n)
     if "Alpha" in particles.dtype.names:
         # start at full viscosity: alpha decays within a few ViscDecayLength h / c where
         # it is not needed, while a cold medium that a shock is about to hit (c ~ 0, so
@@ -107,9 +107,8 @@ def in_id_order(particles):
     return particles[np.argsort(particles["ID"], kind="stable")]
 
 
-def snapshot_columns(particles, gamma, dim):
-    """Column names and data (particles in ID order) of a snapshot."""
-    p = in_id_order(particles)
+def snapshot_columns(p, gamma, dim):
+    """Column names and data of a snapshot of the particles p (in ID order)."""
     rho, entropy = p["Density"], p["Entropy"]
     pres = entropy * rho ** gamma
     u = pres / ((gamma - 1.0) * rho)
@@ -134,9 +133,9 @@ def restart_path(snapshot):
     return root + ".restart.npz"
 
 
-def write_restart(path, particles, k, sim, options):
-    """The particle state after output k, for --restart (temporary file, then rename)."""
-    p = in_id_order(particles)
+def write_restart(path, p, k, sim, options):
+    """The state of the particles p (in ID order) after output k, for --restart
+    (temporary file, then rename)."""
     arrays = {f: p[f] for f in RESTART_FIELDS if f in p.dtype.names}
     meta = np.array([k, sim.step, sim.time, sim.dt])
     with atomic_file(path, "wb") as f:
@@ -305,7 +304,7 @@ def run(param_path, restart=None, stream=sys.stdout):
             for k in range(first, len(times)):
                 advance(sim, times[k], start)
                 with signals.deferred():
-                    path = write_output(particles, k, times[k], sim, sph.OPTIONS, params, dim)
+                    path = write_output(particles, k, times[k], sim, sph, params, dim)
                     drift = log.add(times[k], sim.step, *conserved(particles, gamma))
                     done = path
                 report(stream, times[k], sim, start, drift, path)
@@ -317,7 +316,7 @@ def run(param_path, restart=None, stream=sys.stdout):
         print(f"\nsph: stopped by {sig}{where}: {last}{hint}", file=sys.stderr)
         raise
     except RuntimeError as err:  # RunError from the core
-        crash = write_crash(particles, base, sim, start_time, sph.OPTIONS, params, dim, err)
+        crash = write_crash(particles, base, sim, start_time, sph, params, dim, err)
         raise RunStopped(f"{err}\nThe state at the stop is in {crash}.") from None
     return done
 
@@ -331,24 +330,26 @@ def advance(sim, t_out, start):
                   f"wall {elapsed:.1f} s", end="", file=sys.stderr, flush=True)
 
 
-def write_output(particles, k, t_out, sim, options, params, dim):
+def write_output(particles, k, t_out, sim, sph, params, dim):
+    """Snapshot k and its restart file; `sph` is the compiled core."""
     path = f"{params['OutputFileBase']}_{k}.txt"
-    names, data = snapshot_columns(particles, params["Gamma"], dim)
-    write_restart(restart_path(path), particles, k, sim, options)
-    write_snapshot(path, names, data, t_out, sim.step, options, params,
-                   format_table=core.load().format_table)
+    p = in_id_order(particles)  # once, for both files
+    names, data = snapshot_columns(p, params["Gamma"], dim)
+    write_restart(restart_path(path), p, k, sim, sph.OPTIONS)
+    write_snapshot(path, names, data, t_out, sim.step, sph.OPTIONS, params,
+                   format_table=sph.format_table)
     return path
 
 
-def write_crash(particles, base, sim, start_time, options, params, dim, err):
+def write_crash(particles, base, sim, start_time, sph, params, dim, err):
     """The state at a stop (at the start, if the core stopped before its first step)."""
     path = f"{base}_crash.txt"
     reason = re.sub(r"\s+", " ", str(err))
     time, step = (sim.time, sim.step) if sim else (start_time, 0)
     with np.errstate(all="ignore"):  # the state may hold the NaN that stopped it
-        names, data = snapshot_columns(particles, params["Gamma"], dim)
-        write_snapshot(path, names, data, time, step, options, params,
-                       extra_header=[f"crash {reason}"], format_table=core.load().format_table)
+        names, data = snapshot_columns(in_id_order(particles), params["Gamma"], dim)
+        write_snapshot(path, names, data, time, step, sph.OPTIONS, params,
+                       extra_header=[f"crash {reason}"], format_table=sph.format_table)
     return path
 
 

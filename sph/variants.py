@@ -7,6 +7,7 @@ several option sets can be used side by side.
     b = Build("-DTHREE_D_SEDOV -DREDUCEVISC -DOMP=2", base="tests/.builds").ensure()
     b.run("sedov2.param", cwd="somewhere")    # python -m sph with that build
 """
+import functools
 import hashlib
 import importlib.util
 import os
@@ -15,6 +16,12 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@functools.lru_cache(maxsize=None)
+def built(opt, systype="with_omp", base=os.path.join(ROOT, "tests", ".builds")):
+    """Build(opt, systype, base), compiled once per process."""
+    return Build(opt, systype, base).ensure()
 
 
 class Build:

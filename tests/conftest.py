@@ -9,31 +9,46 @@ import os
 
 import pytest
 
-from sph.variants import ROOT, Build  # noqa: F401  (ROOT is used by test modules)
-
-_cache = {}
-
+from sph.params import write_params
+from sph.variants import ROOT, built  # noqa: F401  (ROOT is used by test modules)
 
 @pytest.fixture(scope="session")
 def build():
-    """build(opt, systype="with_omp") -> a compiled Build, cached for the session."""
-    def get(opt, systype="with_omp"):
-        key = (opt, systype)
-        if key not in _cache:
-            _cache[key] = Build(opt, systype).ensure()
-        return _cache[key]
-    return get
+    """build(opt, systype="with_omp") -> a compiled Build, compiled once per session."""
+    return built
 
 
 def write_param(folder, name, **values):
     """Write a parameter file `name` in `folder` from keyword values; returns its path."""
-    path = os.path.join(folder, name)
-    with open(path, "w") as f:
-        for key, value in values.items():
-            f.write(f"{key} {value}\n")
-    return path
+    return write_params(os.path.join(folder, name), values)
 
 
 SHOCKTUBE = dict(OutputFileBase="shocktube", Ngrid=400, Gamma=1.666666666666667,
                  ArtBulkViscConst=1.0, CourantFac=0.25, BegTime=0, MaxTime=0.1,
                  DtOutput=0.01, Nngb=5)
+SHOCK_AC = dict(SHOCKTUBE, OutputFileBase="shock_ac", MinAlpha=0.1, ViscDecayLength=2.0,
+                ArtBulkCondConst=1.0)
+
+# the builds most tests use
+PLAIN = "-DONE_D_SHOCKTUBE -DOMP=2"
+ONE_D_AC = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DAC -DOMP=2"
+KH_PLAIN = "-DTWO_D_KH -DOMP=2"
+SEDOV_PLAIN = "-DTHREE_D_SEDOV -DOMP=2"
+
+
+def assert_clean(result):
+    """No Python traceback reaches the user."""
+    assert "Traceback" not in result.stderr, result.stderr
+    assert "Traceback" not in result.stdout, result.stdout
+
+
+def assert_one_error_line(result, status, *phrases):
+    """Exit `status` with exactly one line on stderr, "sph: error: ...", holding every
+    phrase."""
+    assert_clean(result)
+    assert result.returncode == status, (result.returncode, result.stderr)
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("sph: error: "), lines[0]
+    for phrase in phrases:
+        assert phrase in lines[0], f"{phrase!r} not in {lines[0]!r}"

@@ -8,13 +8,11 @@ import os
 import numpy as np
 import pytest
 
-from conftest import SHOCKTUBE, write_param
+from conftest import ONE_D_AC, PLAIN, SHOCKTUBE, write_param
 from sph import riemann
 from sph.snapshot import read_snapshot
 
-PLAIN = "-DONE_D_SHOCKTUBE -DOMP=2"
 VISC = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DOMP=2"
-VISC_AC = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DAC -DOMP=2"
 REDUCEVISC_KEYS = dict(MinAlpha=0.1, ViscDecayLength=2.0)
 P_STAR = 0.357226  # Riemann star pressure (sph.riemann, DESIGN.md: 0.3572)
 
@@ -55,7 +53,7 @@ def runs(build, tmp_path_factory):
     cases = {
         "plain": (PLAIN, {}),
         "visc": (VISC, REDUCEVISC_KEYS),
-        "ac": (VISC_AC, dict(REDUCEVISC_KEYS, ArtBulkCondConst=1.0)),
+        "ac": (ONE_D_AC, dict(REDUCEVISC_KEYS, ArtBulkCondConst=1.0)),
     }
     out = {}
     for name, (opt, extra) in cases.items():
@@ -117,7 +115,7 @@ def test_strong_conduction_never_writes_negative_entropy(build, tmp_path):
     folder = str(tmp_path)
     write_param(folder, "stress.param", **dict(SHOCKTUBE, OutputFileBase="stress",
                                                 ArtBulkCondConst=10.0, **REDUCEVISC_KEYS))
-    result = build(VISC_AC).run("stress.param", folder)
+    result = build(ONE_D_AC).run("stress.param", folder)
     written = sorted(f for f in os.listdir(folder) if f.startswith("stress_")
                      and f[7:-4].isdigit())
     for name in written:

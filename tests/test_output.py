@@ -7,9 +7,8 @@ import sys
 
 import numpy as np
 
+from conftest import SEDOV_PLAIN as OPT
 from sph.snapshot import read_snapshot, write_snapshot
-
-OPT = "-DTHREE_D_SEDOV -DOMP=2"
 
 
 def awkward_table(nrow, ncol, seed=3):
@@ -39,14 +38,13 @@ def test_format_table_matches_savetxt(build):
 
 
 def test_format_table_same_for_one_and_two_threads(build, tmp_path):
-    lib = build(OPT).lib
     table = awkward_table(20000, 7)
     np.save(tmp_path / "table.npy", table)
     script = ("import sys, numpy as np; from sph import _sph; "
               "sys.stdout.buffer.write(_sph.format_table(np.load('table.npy')))")
     texts = []
     for threads in ("1", "2"):
-        env = dict(os.environ, PYTHONPATH=lib, OMP_NUM_THREADS=threads)
+        env = build(OPT).env(OMP_NUM_THREADS=threads)
         result = subprocess.run([sys.executable, "-c", script], env=env,
                                 capture_output=True, check=True, cwd=tmp_path)
         texts.append(result.stdout)

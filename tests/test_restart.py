@@ -13,17 +13,13 @@ import time
 import numpy as np
 import pytest
 
-from conftest import SHOCKTUBE, write_param
+from conftest import (KH_PLAIN, ONE_D_AC, PLAIN, SHOCK_AC, SHOCKTUBE,
+                      assert_one_error_line, write_param)
 from sph.snapshot import read_snapshot
 
-PLAIN = "-DONE_D_SHOCKTUBE -DOMP=2"
-ONE_D_AC = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DAC -DOMP=2"
-KH_PLAIN = "-DTWO_D_KH -DOMP=2"
 
 KH = dict(OutputFileBase="kh", Ngrid=32, Gamma=1.666666666666667, ArtBulkViscConst=1.0,
           CourantFac=0.25, BegTime=0, MaxTime=0.3, DtOutput=0.1, Nngb=20)
-SHOCK_AC = dict(SHOCKTUBE, OutputFileBase="shock_ac", MinAlpha=0.1, ViscDecayLength=2.0,
-                ArtBulkCondConst=1.0)
 # ~5-10 s on 2 cores: 21 outputs of 2000 particles
 LONG_TUBE = dict(SHOCKTUBE, Ngrid=3200, DtOutput=0.005)
 
@@ -164,12 +160,7 @@ def test_restart_with_changed_physics_is_refused(build, finished_tube, tmp_path)
     write_param(str(folder), "shocktube.param", **dict(SHOCKTUBE, ArtBulkViscConst=0.5))
     before = {p: read_bytes(p) for p in glob.glob(os.path.join(str(folder), "*"))}
     result = run(build(PLAIN), folder, "shocktube.param", "--restart", "shocktube_5.txt")
-    assert result.returncode == 2, result.stderr
-    assert "Traceback" not in result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("sph: error:"), result.stderr
-    assert "ArtBulkViscConst" in lines[0] and "shocktube_5.txt" in lines[0]
-    assert "1.0" in lines[0] and "0.5" in lines[0]
+    assert_one_error_line(result, 2, "ArtBulkViscConst", "shocktube_5.txt", "1.0", "0.5")
     after = {p: read_bytes(p) for p in glob.glob(os.path.join(str(folder), "*"))}
     assert after == before, "a refused restart must not touch the run's files"
 
@@ -189,10 +180,7 @@ def test_restart_on_a_build_with_other_options_is_refused(build, finished_tube, 
     write_param(str(folder), "shocktube.param",
                 **dict(SHOCK_AC, OutputFileBase="shocktube"))
     result = run(build(ONE_D_AC), folder, "shocktube.param", "--restart", "shocktube_5.txt")
-    assert result.returncode == 2, result.stderr
-    assert "Traceback" not in result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("sph: error:"), result.stderr
-    assert "ONE_D_SHOCKTUBE SYSTYPE=with_omp OMP=2" in lines[0]   # the snapshot's build
-    assert "REDUCEVISC" in lines[0] and "AC" in lines[0]         # this build
+    # the snapshot's build, and this build
+    assert_one_error_line(result, 2, "ONE_D_SHOCKTUBE SYSTYPE=with_omp OMP=2", "REDUCEVISC")
+    assert "AC" in result.stderr.split()
     assert not os.path.exists(snapshot_path(folder, "shocktube", 11))

@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, write_param
 from sph import ics, sedov_exact
 from sph.compare import radial_errors, shock_radius_estimates
 from sph.params import read_params
@@ -31,13 +31,10 @@ def scene_params(name, **changes):
     return params
 
 
-def write_params(folder, name, params):
-    path = os.path.join(folder, name + ".param")
-    with open(path, "w") as f:
-        for key, value in params.items():
-            if key != "BlastEnergy":  # optional key: keep the slides' file shape
-                f.write(f"{key} {value}\n")
-    return path
+def write_scene_params(folder, name, params):
+    # BlastEnergy is optional: leave it out to keep the slides' file shape
+    return write_param(folder, name + ".param",
+                       **{k: v for k, v in params.items() if k != "BlastEnergy"})
 
 
 def test_initial_conditions_lattice_and_energy():
@@ -60,7 +57,7 @@ def runs(build, tmp_path_factory):
     out = {}
     for name, opt in BUILDS.items():
         folder = str(tmp_path_factory.mktemp(name))
-        write_params(folder, name, scene_params(name, Ngrid=NGRID))
+        write_scene_params(folder, name, scene_params(name, Ngrid=NGRID))
         result = build(opt).run(name + ".param", folder)
         assert result.returncode == 0, result.stderr
         out[name] = folder

@@ -11,11 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, SHOCKTUBE, write_param
+from conftest import PLAIN, ROOT, SHOCKTUBE, write_param
 from sph import riemann
 from sph.snapshot import read_header, read_snapshot
 
-PLAIN = "-DONE_D_SHOCKTUBE -DOMP=2"
 PERIODIC = "-DONE_D_SHOCKTUBE -DPERIODIC=1.0 -DOMP=2"
 T_END = 0.1
 GAMMA = 5.0 / 3.0

@@ -28,23 +28,18 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from conftest import SHOCKTUBE, write_param
+from conftest import (KH_PLAIN, ONE_D_AC, PLAIN, SEDOV_PLAIN, SHOCK_AC, SHOCKTUBE,
+                      assert_clean, assert_one_error_line, write_param)
 from sph import khmode, riemann
 from sph.params import KEYS, KEYS_BY_NAME, ParamError, read_params
+from sph.run import output_times
 from sph.snapshot import read_header, read_snapshot
-
-PLAIN = "-DONE_D_SHOCKTUBE -DOMP=2"
-ONE_D_AC = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DAC -DOMP=2"
-KH_PLAIN = "-DTWO_D_KH -DOMP=2"
-SEDOV_PLAIN = "-DTHREE_D_SEDOV -DOMP=2"
 
 KH = dict(OutputFileBase="kh", Ngrid=32, Gamma=1.666666666666667, ArtBulkViscConst=1.0,
           CourantFac=0.25, BegTime=0, MaxTime=0.5, DtOutput=0.1, Nngb=20)
 SEDOV = dict(OutputFileBase="sedov", Ngrid=16, Gamma=1.666666666666667,
              ArtBulkViscConst=1.0, CourantFac=0.15, BegTime=0, MaxTime=0.04,
              DtOutput=0.01, Nngb=48)
-SHOCK_AC = dict(SHOCKTUBE, OutputFileBase="shock_ac", MinAlpha=0.1, ViscDecayLength=2.0,
-                ArtBulkCondConst=1.0)
 TIMEOUT = 180  # seconds; every case here takes a few
 
 
@@ -83,15 +78,8 @@ def assert_physical(path, nrows=None):
     return header, cols
 
 
-def assert_clean(result):
-    """No Python traceback reaches the user."""
-    assert "Traceback" not in result.stderr, result.stderr
-    assert "Traceback" not in result.stdout, result.stdout
-
-
 def expected_outputs(values):
-    return int(math.floor((values["MaxTime"] - values["BegTime"]) / values["DtOutput"]
-                          * (1 + 1e-12))) + 1
+    return len(output_times(values))
 
 
 def assert_completes(result, folder, base, values):
@@ -351,19 +339,10 @@ def _listing(folder):
     return sorted(os.listdir(str(folder)))
 
 
-def _assert_one_error_line(result, status, *phrases):
-    assert_clean(result)
-    assert result.returncode == status, (result.returncode, result.stderr)
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("sph: error: "), lines[0]
-    for phrase in phrases:
-        assert phrase in lines[0], f"{phrase!r} not in {lines[0]!r}"
-
 
 def test_missing_parameter_file(build, tmp_path):
     result = build(PLAIN).run("nothere.param", str(tmp_path))
-    _assert_one_error_line(result, 2, "nothere.param", "does not exist")
+    assert_one_error_line(result, 2, "nothere.param", "does not exist")
     assert _listing(tmp_path) == []
 
 
@@ -376,7 +355,7 @@ def test_unwritable_output_folder(build, tmp_path, base, phrase):
     write_param(str(tmp_path), "shocktube.param", **dict(SHOCKTUBE, OutputFileBase=base))
     before = _listing(tmp_path)
     result = build(PLAIN).run("shocktube.param", str(tmp_path))
-    _assert_one_error_line(result, 1, base, phrase, "OutputFileBase")
+    assert_one_error_line(result, 1, base, phrase, "OutputFileBase")
     assert _listing(tmp_path) == before
     assert (tmp_path / "somefile.txt").read_text() == "a regular file\n"
 
@@ -385,7 +364,7 @@ def test_kh_param_on_a_1d_build(build, tmp_path):
     shutil.copy(os.path.join(os.path.dirname(__file__), "..", "kh", "kh.param"),
                 str(tmp_path))
     result = build(PLAIN).run("kh.param", str(tmp_path))
-    _assert_one_error_line(result, 2, "kh.param", "OPT += -DTWO_D_KH",
+    assert_one_error_line(result, 2, "kh.param", "OPT += -DTWO_D_KH",
                            "OPT += -DONE_D_SHOCKTUBE")
     assert _listing(tmp_path) == ["kh.param"]
 
@@ -393,7 +372,7 @@ def test_kh_param_on_a_1d_build(build, tmp_path):
 def test_reducevisc_key_on_a_plain_build(build, tmp_path):
     write_param(str(tmp_path), "shocktube.param", **dict(SHOCKTUBE, MinAlpha=0.1))
     result = build(PLAIN).run("shocktube.param", str(tmp_path))
-    _assert_one_error_line(result, 2, "shocktube.param", "line 10", "MinAlpha",
+    assert_one_error_line(result, 2, "shocktube.param", "line 10", "MinAlpha",
                            "OPT += -DREDUCEVISC")
     assert _listing(tmp_path) == ["shocktube.param"]
 
@@ -403,7 +382,7 @@ def test_odd_ngrid_for_kh(build, tmp_path):
     Ngrid, not a ValueError traceback from sph.ics."""
     write_param(str(tmp_path), "kh.param", **dict(KH, Ngrid=33))
     result = build(KH_PLAIN).run("kh.param", str(tmp_path))
-    _assert_one_error_line(result, 2, "kh.param", "Ngrid")
+    assert_one_error_line(result, 2, "kh.param", "Ngrid")
     assert _listing(tmp_path) == ["kh.param"]
 
 
@@ -425,7 +404,7 @@ def test_absurd_number_of_outputs(build, tmp_path):
     DtOutput) instead of building the list of output times until memory runs out."""
     write_param(str(tmp_path), "shocktube.param", **dict(SHOCKTUBE, DtOutput=1e-300))
     result = _run_limited(build(PLAIN), "shocktube.param", tmp_path)
-    _assert_one_error_line(result, 2, "DtOutput")
+    assert_one_error_line(result, 2, "DtOutput")
     assert _listing(tmp_path) == ["shocktube.param"]
 
 
@@ -446,7 +425,7 @@ def test_restart_from_a_missing_snapshot(build, tmp_path):
     write_param(str(tmp_path), "shocktube.param", **SHOCKTUBE)
     result = _run_limited(build(PLAIN), "shocktube.param", tmp_path,
                           args=("--restart", "shocktube_3.txt"))
-    _assert_one_error_line(result, 2, "shocktube_3.txt")
+    assert_one_error_line(result, 2, "shocktube_3.txt")
     assert _listing(tmp_path) == ["shocktube.param"]
 
 

@@ -56,8 +56,9 @@ def test_one_and_two_threads_bit_identical(build, tmp_path, case):
         # the parallel code paths are taken only above this many particles
         assert npart > variant.module().PARALLEL_MIN_PARTICLES
         got[threads] = outputs(folder, params["OutputFileBase"])
-    assert len(got[1]) >= 3  # snapshots 0, 1, 2 and the conservation log
-    assert got[1].keys() == got[2].keys()
+    base = params["OutputFileBase"]
+    expected = {f"{base}_{k}.txt" for k in range(3)} | {f"{base}_conservation.txt"}
+    assert set(got[1]) == set(got[2]) == expected
     for name in got[1]:
         assert got[1][name] == got[2][name], name
 
