@@ -217,6 +217,7 @@ struct tree {
      * lists (the i that have j inside their h but are outside h_j) instead of walking
      * the tree again. */
     int *gather, *ngather; /* gather[i * gather_cap + k], k < ngather[i] */
+    unsigned char *one_sided; /* scratch of the transpose, beside gather: r_ij >= h_j */
     int gather_cap;
     int gather_ok;            /* 0 when a list overflowed: the force walks the tree */
     int *scatter_start, *scatter; /* the transpose, compressed rows */

@@ -78,6 +78,7 @@ void tree_free(struct tree *t)
     free(t->jobs);
     free(t->final);
     free(t->gather);
+    free(t->one_sided);
     free(t->ngather);
     free(t->scatter_start);
     free(t->scatter_count);
@@ -305,8 +306,11 @@ int tree_build(struct tree *t, struct particle *P, int npart)
         lo[d] = INFINITY;
         hi[d] = -INFINITY;
     }
+    int *order = t->order;
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart, order) \
+    reduction(min : lo[:DIM]) reduction(max : hi[:DIM]) schedule(static)
     for (int i = 0; i < npart; i++) {
-        t->order[i] = i;
+        order[i] = i;
         for (int d = 0; d < DIM; d++) {
             lo[d] = MIN(lo[d], P[i].Pos[d]);
             hi[d] = MAX(hi[d], P[i].Pos[d]);
@@ -325,7 +329,6 @@ int tree_build(struct tree *t, struct particle *P, int npart)
 
     /* permute the particles into leaf (Morton) order */
     struct particle *scratch = t->scratch;
-    const int *order = t->order;
 #pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, npart, scratch, order)
     {
 #pragma omp for schedule(static)
@@ -342,22 +345,35 @@ int tree_build(struct tree *t, struct particle *P, int npart)
     return 0;
 }
 
-/* Refresh h and hmax after the smoothing lengths changed: children before parents. */
+/* Refresh h and hmax after the smoothing lengths changed: the leaves from their
+ * particles in parallel, then the other nodes from their children, children before
+ * parents (backwards in preorder). */
 void tree_update_hmax(struct tree *t, const struct particle *P)
 {
-    for (int i = 0; i < t->npart; i++)
-        XH(t, DIM, i) = P[i].Hsml;
-    for (int k = t->nnodes - 1; k >= 0; k--) {
-        struct node *nd = &t->nodes[k];
-        double hmax = 0.0;
-        if (nd->leaf) {
-            for (int i = nd->start; i < nd->start + nd->count; i++)
+    struct node *nodes = t->nodes;
+    int npart = t->npart, nnodes = t->nnodes;
+#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, nodes, npart, nnodes)
+    {
+#pragma omp for schedule(static)
+        for (int i = 0; i < npart; i++)
+            XH(t, DIM, i) = P[i].Hsml;
+#pragma omp for schedule(static)
+        for (int k = 0; k < nnodes; k++) {
+            if (!nodes[k].leaf)
+                continue;
+            double hmax = 0.0;
+            for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++)
                 hmax = MAX(hmax, P[i].Hsml);
-        } else {
-            for (int c = k + 1; c < nd->skip; c = t->nodes[c].skip)
-                hmax = MAX(hmax, t->nodes[c].hmax);
+            nodes[k].hmax = hmax;
         }
-        nd->hmax = hmax;
+    }
+    for (int k = nnodes - 1; k >= 0; k--) {
+        if (nodes[k].leaf)
+            continue;
+        double hmax = 0.0;
+        for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
+            hmax = MAX(hmax, nodes[c].hmax);
+        nodes[k].hmax = hmax;
     }
 }
 
@@ -473,14 +489,16 @@ int ngb_reserve_gather(struct tree *t, int cap)
     if (cap <= t->gather_cap && t->gather)
         return 0;
     free(t->gather);
+    free(t->one_sided);
     t->gather = malloc(sizeof(int) * (size_t)cap * (size_t)t->npart);
+    t->one_sided = malloc((size_t)cap * (size_t)t->npart);
     if (!t->ngather)
         t->ngather = malloc(sizeof(int) * (size_t)t->npart);
     if (!t->scatter_start)
         t->scatter_start = malloc(sizeof(int) * (size_t)(t->npart + 1));
     if (!t->scatter_count)
         t->scatter_count = malloc(sizeof(int) * (size_t)t->nwork * (size_t)t->npart);
-    if (!t->gather || !t->ngather || !t->scatter_start || !t->scatter_count)
+    if (!t->gather || !t->one_sided || !t->ngather || !t->scatter_start || !t->scatter_count)
         return -1;
     t->gather_cap = cap;
     return 0;
@@ -515,9 +533,10 @@ int ngb_transpose(struct tree *t)
     /* locals, so that the stores below cannot alias them and force reloads */
     const int *gather = t->gather, *ngather = t->ngather;
     int *scatter = t->scatter, *counts = t->scatter_count;
+    unsigned char *one_sided = t->one_sided;
     size_t cap = (size_t)t->gather_cap;
 #pragma omp parallel if (n > PARALLEL_MIN) default(none) \
-    shared(t, n, start, gather, ngather, scatter, counts, cap)
+    shared(t, n, start, gather, ngather, scatter, counts, cap, one_sided)
     {
 #ifdef _OPENMP
         int me = omp_get_thread_num(), nthreads = omp_get_num_threads();
@@ -527,10 +546,13 @@ int ngb_transpose(struct tree *t)
         int lo = (int)((long long)n * me / nthreads), hi = (int)((long long)n * (me + 1) / nthreads);
         int *count = counts + (size_t)me * (size_t)n;
         memset(count, 0, sizeof(int) * (size_t)n);
-        for (int i = lo; i < hi; i++) {
+        for (int i = lo; i < hi; i++) { /* count, and note which entries for the fill */
             const int *g = gather + (size_t)i * cap;
-            for (int k = 0, m = ngather[i]; k < m; k++)
-                count[g[k]] += !in_gather_list_of(t, g[k], i);
+            unsigned char *one = one_sided + (size_t)i * cap;
+            for (int k = 0, m = ngather[i]; k < m; k++) {
+                one[k] = !in_gather_list_of(t, g[k], i);
+                count[g[k]] += one[k];
+            }
         }
 #pragma omp barrier
 #pragma omp single
@@ -549,8 +571,9 @@ int ngb_transpose(struct tree *t)
         }
         for (int i = lo; i < hi; i++) {
             const int *g = gather + (size_t)i * cap;
+            const unsigned char *one = one_sided + (size_t)i * cap;
             for (int k = 0, m = ngather[i]; k < m; k++)
-                if (!in_gather_list_of(t, g[k], i))
+                if (one[k])
                     scatter[count[g[k]]++] = i;
         }
     }
