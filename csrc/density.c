@@ -191,7 +191,8 @@ int compute_density(struct particle *P, int npart, const struct params *par,
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
             pack_density_input(&t->density[i], &P[i]);
-#pragma omp for schedule(dynamic, 16)
+        /* static: contiguous groups, mostly the particles this thread packed (hydro.c) */
+#pragma omp for schedule(static)
         for (int g = 0; g < t->ngroups; g++) {
             const struct node *group = &t->nodes[t->groups[g]];
             int first = group->start, end = group->start + group->count;

@@ -112,9 +112,12 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 
 /* Add the pairs of particle i with the n neighbours idx[] (skipping i itself). */
 static void add_pairs(const struct hydro_input *in, int i, const int *idx, int n,
-                      const struct params *par, struct pair_sums *s)
+                      const struct params *par, struct pair_sums *sums)
 {
     const struct hydro_input *pi = &in[i];
+    /* a local copy: *sums might alias the doubles of in[] for all the compiler knows,
+     * which would make it store and reload every sum at every pair */
+    struct pair_sums local = *sums, *s = &local;
     for (int k = 0; k < n; k++) {
         int j = idx[k];
         if (j == i)
@@ -127,6 +130,7 @@ static void add_pairs(const struct hydro_input *in, int i, const int *idx, int n
         }
         hydro_pair(pi, pj, dx, sqrt(r2), par, s);
     }
+    *sums = local;
 }
 
 /* Acceleration, entropy rate and signal velocity of particle i from its sums. */
@@ -163,7 +167,12 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
         for (int i = 0; i < npart; i++)
             pack_hydro_input(&in[i], &P[i]);
         if (t->gather_ok) {
-#pragma omp for schedule(dynamic, 64)
+            /* static, as the packing: each thread takes the half of the particles (in
+             * tree order) that it packed, so most of what it reads is in its own cache.
+             * Dynamic chunks had the threads read each other's cache lines: 3% slower
+             * in 2-D, 8% in 1-D, the same in 3-D: in the three scenes the halves of the
+             * tree order carry about the same work. */
+#pragma omp for schedule(static)
             for (int i = 0; i < npart; i++) {
                 struct pair_sums s = {{0.0}, 0.0, 2.0 * in[i].SoundSpeed};
                 add_pairs(in, i, &t->gather[(size_t)i * t->gather_cap], t->ngather[i], par, &s);
