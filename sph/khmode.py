@@ -29,7 +29,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 
-from sph.snapshot import SnapshotError, read_snapshot, write_table  # noqa: E402
+from sph.plot import draw_map  # noqa: E402
+from sph.snapshot import SnapshotError, read_header, read_snapshot, write_table  # noqa: E402
 
 # The KH scene (DESIGN.md "Scenes"; the same numbers as sph.ics, which is not imported
 # here so that the diagnostics never depend on the code that made the run).
@@ -252,10 +253,11 @@ def analyse(paths, band=None):
 
 
 def growth_report(label, result, window=None):
-    """One line: growth rate of the run against linear theory."""
+    """One line: growth rate of the run against linear theory; and the fit
+    (rate, (t0, t1), n) of growth_rate, or None."""
     sigma = linear_rate()
     try:
-        rate, (t0, t1), n = growth_rate(result["t"], result["M"], window)
+        fit = rate, (t0, t1), n = growth_rate(result["t"], result["M"], window)
         natural = n if window else growth_window(result["t"], result["M"])[2]
     except KHError as err:
         return f"{label}: no growth rate ({err})", None
@@ -264,7 +266,7 @@ def growth_report(label, result, window=None):
         "widened, no clean exponential phase resolved]")
     return (f"{label}: growth rate {rate:6.3f} over t = {t0:.3g} .. {t1:.3g} ({n} outputs)"
             f" = {rate / sigma:5.2f} x linear theory {sigma:.3f};  M max {result['M'].max():.4f}"
-            f" at t = {result['t'][np.argmax(result['M'])]:.3g}{note}"), rate
+            f" at t = {result['t'][np.argmax(result['M'])]:.3g}{note}"), fit
 
 
 def write_runs_table(path, labels, results):
@@ -323,38 +325,6 @@ def plot_growth(labels, results, out, fits=None, title=None):
     return out
 
 
-def render(cols, name, npix=200):
-    """A (npix, npix) image of column `name`: every particle painted as a square of its
-    own area V_i = m / rho_i (m ~ 1.5 / N, see default_band), so that the squares tile
-    the periodic box; overlaps are averaged.  Rows are y, from y = 0 up."""
-    x = np.mod(np.asarray(cols["x"], dtype=float), 1.0)
-    y = np.mod(np.asarray(cols["y"], dtype=float), 1.0)
-    value = np.asarray(cols[name], dtype=float)
-    half = 0.5 * np.sqrt(1.5 / (len(x) * np.asarray(cols["rho"], dtype=float)))
-    reach = int(np.ceil(half.max() * npix)) + 1
-    total = np.zeros((npix, npix))
-    weight = np.zeros((npix, npix))
-    ix0, iy0 = np.floor(x * npix).astype(int), np.floor(y * npix).astype(int)
-    for di in range(-reach, reach + 1):
-        ix = ix0 + di
-        inside_x = np.abs((ix + 0.5) / npix - x) <= half
-        for dj in range(-reach, reach + 1):
-            iy = iy0 + dj
-            pick = inside_x & (np.abs((iy + 0.5) / npix - y) <= half)
-            np.add.at(total, (iy[pick] % npix, ix[pick] % npix), value[pick])
-            np.add.at(weight, (iy[pick] % npix, ix[pick] % npix), 1.0)
-    image = np.where(weight > 0, total / np.maximum(weight, 1.0), np.nan)
-    for _ in range(3):  # the rare pixel between squares: mean of its painted neighbours
-        hole = np.isnan(image)
-        if not hole.any():
-            break
-        near = np.array([np.roll(image, shift, axis) for shift in (1, -1) for axis in (0, 1)])
-        count = np.sum(~np.isnan(near), axis=0)
-        mean = np.nansum(near, axis=0) / np.maximum(count, 1)
-        image[hole & (count > 0)] = mean[hole & (count > 0)]
-    return image
-
-
 def plot_maps(grid, out, name="rho", vmin=None, vmax=None, cmap="viridis",
               panel=2.3, dpi=80, npix=200):
     """grid: list of rows, each a list of (title, cols); one colour scale."""
@@ -369,8 +339,7 @@ def plot_maps(grid, out, name="rho", vmin=None, vmax=None, cmap="viridis",
                 ax.set_visible(False)
                 continue
             title, cols = row[c]
-            im = ax.imshow(render(cols, name, npix), origin="lower", extent=(0, 1, 0, 1),
-                           vmin=vmin, vmax=vmax, cmap=cmap, interpolation="nearest")
+            im = draw_map(ax, cols, name, vmin, vmax, cmap, npix=npix)
             ax.set(xticks=[], yticks=[])
             ax.set_title(title, fontsize="small")
     fig.colorbar(im, ax=axes.ravel().tolist(), label=name, shrink=0.9)
@@ -380,10 +349,14 @@ def plot_maps(grid, out, name="rho", vmin=None, vmax=None, cmap="viridis",
 
 
 def _at_time(paths, time):
+    """Columns of the snapshot at `time`, found by the headers, read once."""
     for path in paths:
-        t, _, cols = load(path)
+        try:
+            t = float(read_header(path)["time"])
+        except (KeyError, ValueError):
+            raise KHError(f"{path}: no '# time' header line") from None
         if abs(t - time) < 1e-9:
-            return cols
+            return load(path)[2]
     raise KHError(f"no snapshot at t = {time} among {os.path.dirname(paths[0]) or '.'}"
                   f"/{os.path.basename(paths[0]).rsplit('_', 1)[0]}_<k>.txt")
 
@@ -425,12 +398,10 @@ def _main(args):
     fits = {}
     print(f"linear theory: sigma = k dv sqrt(rho1 rho2)/(rho1 + rho2) = {linear_rate():.4f}")
     for label, res in zip(labels, results):
-        line, _ = growth_report(label, res, window)
+        line, fit = growth_report(label, res, window)
         print(line)
-        try:
-            fits[label] = growth_rate(res["t"], res["M"], window)
-        except KHError:
-            pass
+        if fit is not None:
+            fits[label] = fit
     print(f"{'run':>8s} {'t':>6s} {'M':>9s} {'P_std':>8s} {'P_range':>8s} "
           f"{'Pl_std':>8s} {'Pl_range':>8s} {'mixed':>7s}")
     for label, res in zip(labels, results):

@@ -101,21 +101,54 @@ def plot_1d(snaps, labels, out, reference=None, xlim=None):
     return _save(fig, out)
 
 
-def _map(ax, cols, name, vmin=None, vmax=None, xlim=None):
-    size = float(np.clip(8e4 / len(cols["x"]), 0.05, 20.0))  # ~ fills a 4-inch panel
-    sc = ax.scatter(cols["x"], cols["y"], c=cols[name], s=size, marker="s",
-                    linewidths=0, vmin=vmin, vmax=vmax, cmap="viridis", rasterized=True)
-    ax.set(xlim=xlim or (0.0, 1.0), ylim=(0.0, 1.0), xlabel="x", ylabel="y")
-    ax.set_aspect("equal")
-    return sc
+def render_map(cols, name, npix=200):
+    """A (npix, npix) image of column `name` of a snapshot in the periodic unit box
+    (the 2-D scene): every particle painted as a square of its own SPH volume
+    V_i = m / rho_i, with equal masses V_i = (1 / rho_i) / sum_j (1 / rho_j), so that
+    the squares tile the box; overlaps are averaged.  Rows are y, from y = 0 up."""
+    x = np.mod(np.asarray(cols["x"], dtype=float), 1.0)
+    y = np.mod(np.asarray(cols["y"], dtype=float), 1.0)
+    value = np.asarray(cols[name], dtype=float)
+    inv_rho = 1.0 / np.asarray(cols["rho"], dtype=float)
+    half = 0.5 * np.sqrt(inv_rho / inv_rho.sum())
+    reach = int(np.ceil(half.max() * npix)) + 1
+    total = np.zeros((npix, npix))
+    weight = np.zeros((npix, npix))
+    ix0, iy0 = np.floor(x * npix).astype(int), np.floor(y * npix).astype(int)
+    for di in range(-reach, reach + 1):
+        ix = ix0 + di
+        inside_x = np.abs((ix + 0.5) / npix - x) <= half
+        for dj in range(-reach, reach + 1):
+            iy = iy0 + dj
+            pick = inside_x & (np.abs((iy + 0.5) / npix - y) <= half)
+            np.add.at(total, (iy[pick] % npix, ix[pick] % npix), value[pick])
+            np.add.at(weight, (iy[pick] % npix, ix[pick] % npix), 1.0)
+    image = np.where(weight > 0, total / np.maximum(weight, 1.0), np.nan)
+    for _ in range(3):  # the rare pixel between squares: mean of its painted neighbours
+        hole = np.isnan(image)
+        if not hole.any():
+            break
+        near = np.array([np.roll(image, shift, axis) for shift in (1, -1) for axis in (0, 1)])
+        count = np.sum(~np.isnan(near), axis=0)
+        mean = np.nansum(near, axis=0) / np.maximum(count, 1)
+        image[hole & (count > 0)] = mean[hole & (count > 0)]
+    return image
+
+
+def draw_map(ax, cols, name, vmin=None, vmax=None, cmap="viridis", xlim=None, npix=200):
+    """render_map of `name` on ax; returns the image, for a colour bar."""
+    im = ax.imshow(render_map(cols, name, npix), origin="lower", extent=(0, 1, 0, 1),
+                   vmin=vmin, vmax=vmax, cmap=cmap, interpolation="nearest")
+    ax.set(xlim=xlim or (0.0, 1.0), ylim=(0.0, 1.0))
+    return im
 
 
 def plot_2d_maps(header, cols, out, xlim=None):
     """Density and pressure maps of one 2-D snapshot side by side."""
     fig, axes = _panels(2, 2, size=(5.5, 4.8))
     for ax, name in zip(axes, ("rho", "P")):
-        fig.colorbar(_map(ax, cols, name, xlim=xlim), ax=ax, label=name)
-        ax.set_title(name)
+        fig.colorbar(draw_map(ax, cols, name, xlim=xlim), ax=ax, label=name)
+        ax.set(title=name, xlabel="x", ylabel="y")
     fig.suptitle(_title([header], "2-D"))
     return _save(fig, out)
 
@@ -125,8 +158,8 @@ def plot_2d_strip(snaps, labels, out, xlim=None):
     rho = np.concatenate([cols["rho"] for _, cols in snaps])
     fig, axes = _panels(len(snaps), len(snaps), size=(4.5, 4.5))
     for ax, (header, cols), label in zip(axes, snaps, labels):
-        sc = _map(ax, cols, "rho", rho.min(), rho.max(), xlim)
-        ax.set_title(f"{label}, t = {header.get('time', '?')}")
+        sc = draw_map(ax, cols, "rho", rho.min(), rho.max(), xlim=xlim)
+        ax.set(title=f"{label}, t = {header.get('time', '?')}", xlabel="x", ylabel="y")
     fig.colorbar(sc, ax=list(axes), label="rho", shrink=0.9)
     return _save(fig, out)
 

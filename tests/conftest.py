@@ -9,7 +9,7 @@ import os
 
 import pytest
 
-from sph.params import write_params
+from sph.params import read_params, write_params
 from sph.variants import ROOT, built  # noqa: F401  (ROOT is used by test modules)
 
 @pytest.fixture(scope="session")
@@ -23,11 +23,18 @@ def write_param(folder, name, **values):
     return write_params(os.path.join(folder, name), values)
 
 
-SHOCKTUBE = dict(OutputFileBase="shocktube", Ngrid=400, Gamma=1.666666666666667,
-                 ArtBulkViscConst=1.0, CourantFac=0.25, BegTime=0, MaxTime=0.1,
-                 DtOutput=0.01, Nngb=5)
-SHOCK_AC = dict(SHOCKTUBE, OutputFileBase="shock_ac", MinAlpha=0.1, ViscDecayLength=2.0,
-                ArtBulkCondConst=1.0)
+def scene_params(param_file, options="", **changes):
+    """The values of one of the scenes' own parameter files (`param_file` from the
+    project's root, holding the keys of the OPT names in `options`), with `changes`:
+    the tests run the shipped scenes, smaller or shorter, not copies of them.  (Read
+    without the scene flag, so that no optional key is filled in.)"""
+    values = read_params(os.path.join(ROOT, param_file), set(options.split()))
+    values.update(changes)
+    return values
+
+
+SHOCKTUBE = scene_params("shocktube/shocktube.param")
+SHOCK_AC = scene_params("shocktube/shock_ac.param", "REDUCEVISC AC")
 
 # the builds most tests use
 PLAIN = "-DONE_D_SHOCKTUBE -DOMP=2"

@@ -10,14 +10,12 @@ import os
 import numpy as np
 import pytest
 
-from conftest import write_param
+from conftest import scene_params, write_param
 from sph import ics, khmode
 from sph.snapshot import read_snapshot
 
 NGRID = 48
-KH = dict(OutputFileBase="kh", Ngrid=NGRID, Gamma=1.666666666666667,
-          ArtBulkViscConst=1.0, CourantFac=0.25, BegTime=0, MaxTime=1.0,
-          DtOutput=0.1, Nngb=20, MinAlpha=0.1, ViscDecayLength=2.0)
+KH = scene_params("kh/kh2.param", "REDUCEVISC", OutputFileBase="kh", Ngrid=NGRID, MaxTime=1.0)
 KH2_OPT = "-DTWO_D_KH -DREDUCEVISC -DOMP=2"
 KH3_OPT = "-DTWO_D_KH -DREDUCEVISC -DAC -DOMP=2"
 

@@ -14,12 +14,11 @@ import numpy as np
 import pytest
 
 from conftest import (KH_PLAIN, ONE_D_AC, PLAIN, SHOCK_AC, SHOCKTUBE,
-                      assert_one_error_line, write_param)
+                      assert_one_error_line, scene_params, write_param)
 from sph.snapshot import read_snapshot
 
 
-KH = dict(OutputFileBase="kh", Ngrid=32, Gamma=1.666666666666667, ArtBulkViscConst=1.0,
-          CourantFac=0.25, BegTime=0, MaxTime=0.3, DtOutput=0.1, Nngb=20)
+KH = scene_params("kh/kh.param", Ngrid=32, MaxTime=0.3)
 # ~5-10 s on 2 cores: 21 outputs of 2000 particles
 LONG_TUBE = dict(SHOCKTUBE, Ngrid=3200, DtOutput=0.005)
 

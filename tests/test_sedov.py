@@ -10,35 +10,25 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT, write_param
+from conftest import scene_params, write_param
 from sph import ics, sedov_exact
 from sph.compare import radial_errors, shock_radius_estimates
-from sph.params import read_params
 from sph.snapshot import read_snapshot
 
 BUILDS = {"sedov": "-DTHREE_D_SEDOV -DOMP=2",
           "sedov2": "-DTHREE_D_SEDOV -DREDUCEVISC -DOMP=2",
           "sedov3": "-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2"}
-OPTIONS = {"sedov": {"THREE_D_SEDOV"}, "sedov2": {"THREE_D_SEDOV", "REDUCEVISC"},
-           "sedov3": {"THREE_D_SEDOV", "REDUCEVISC", "AC"}}
+OPTIONS = {"sedov": "", "sedov2": "REDUCEVISC", "sedov3": "REDUCEVISC AC"}
 NGRID = 24
 R_SHOCK = sedov_exact.shock_radius(0.04, E=1.0, rho0=1.0, gamma=5 / 3, dim=3)
 
 
-def scene_params(name, **changes):
-    params = read_params(os.path.join(ROOT, "sedov", name + ".param"), OPTIONS[name])
-    params.update(changes)
-    return params
-
-
-def write_scene_params(folder, name, params):
-    # BlastEnergy is optional: leave it out to keep the slides' file shape
-    return write_param(folder, name + ".param",
-                       **{k: v for k, v in params.items() if k != "BlastEnergy"})
+def sedov_params(name, **changes):
+    return scene_params(f"sedov/{name}.param", OPTIONS[name], **changes)
 
 
 def test_initial_conditions_lattice_and_energy():
-    params = scene_params("sedov", Ngrid=16)
+    params = sedov_params("sedov", Ngrid=16)
     ic = ics.sedov(params)
     n = 16 ** 3
     assert len(ic["mass"]) == n and np.all(ic["mass"] == 1.0 / n)  # equal masses, rho = 1
@@ -57,7 +47,7 @@ def runs(build, tmp_path_factory):
     out = {}
     for name, opt in BUILDS.items():
         folder = str(tmp_path_factory.mktemp(name))
-        write_scene_params(folder, name, scene_params(name, Ngrid=NGRID))
+        write_param(folder, name + ".param", **sedov_params(name, Ngrid=NGRID))
         result = build(opt).run(name + ".param", folder)
         assert result.returncode == 0, result.stderr
         out[name] = folder
@@ -115,7 +105,7 @@ def test_conduction_improves_pressure(runs):
 
 @pytest.mark.parametrize("name", list(BUILDS))
 def test_conservation_and_positive_entropy(runs, name):
-    params = scene_params(name, Ngrid=NGRID)
+    params = sedov_params(name, Ngrid=NGRID)
     mass = 1.0 / NGRID ** 3
     energies = []
     for k in range(5):

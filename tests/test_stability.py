@@ -29,17 +29,14 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from conftest import (KH_PLAIN, ONE_D_AC, PLAIN, SEDOV_PLAIN, SHOCK_AC, SHOCKTUBE,
-                      assert_clean, assert_one_error_line, write_param)
+                      assert_clean, assert_one_error_line, scene_params, write_param)
 from sph import khmode, riemann
 from sph.params import KEYS, KEYS_BY_NAME, ParamError, read_params
 from sph.run import output_times
 from sph.snapshot import read_header, read_snapshot
 
-KH = dict(OutputFileBase="kh", Ngrid=32, Gamma=1.666666666666667, ArtBulkViscConst=1.0,
-          CourantFac=0.25, BegTime=0, MaxTime=0.5, DtOutput=0.1, Nngb=20)
-SEDOV = dict(OutputFileBase="sedov", Ngrid=16, Gamma=1.666666666666667,
-             ArtBulkViscConst=1.0, CourantFac=0.15, BegTime=0, MaxTime=0.04,
-             DtOutput=0.01, Nngb=48)
+KH = scene_params("kh/kh.param", Ngrid=32, MaxTime=0.5)
+SEDOV = scene_params("sedov/sedov.param", Ngrid=16)
 TIMEOUT = 180  # seconds; every case here takes a few
 
 

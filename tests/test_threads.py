@@ -9,15 +9,12 @@ import os
 
 import pytest
 
-from conftest import SHOCKTUBE, write_param
+from conftest import SHOCKTUBE, scene_params, write_param
 
-KH = dict(OutputFileBase="kh", Ngrid=96, Gamma=1.666666666666667, ArtBulkViscConst=1.0,
-          CourantFac=0.25, BegTime=0, MaxTime=0.1, DtOutput=0.05, Nngb=20,
-          MinAlpha=0.1, ViscDecayLength=2.0, ArtBulkCondConst=1.0)
-SEDOV = dict(OutputFileBase="sedov", Ngrid=17, Gamma=1.666666666666667,
-             ArtBulkViscConst=1.0, CourantFac=0.15, BegTime=0, MaxTime=0.004,
-             DtOutput=0.002, Nngb=48, MinAlpha=0.1, ViscDecayLength=2.0,
-             ArtBulkCondConst=1.0)
+KH = scene_params("kh/kh3.param", "REDUCEVISC AC", OutputFileBase="kh", Ngrid=96,
+                  MaxTime=0.1, DtOutput=0.05)
+SEDOV = scene_params("sedov/sedov3.param", "REDUCEVISC AC", OutputFileBase="sedov",
+                     Ngrid=17, MaxTime=0.004, DtOutput=0.002)
 TUBE = dict(SHOCKTUBE, Ngrid=8000, MaxTime=0.01, DtOutput=0.005)
 VISC_AC = dict(MinAlpha=0.1, ViscDecayLength=2.0, ArtBulkCondConst=1.0)
 
