@@ -8,6 +8,9 @@ force forms r^2 = dx_0^2 + dx_1^2 + ... in the C code's order, so both round ali
 import numpy as np
 import pytest
 
+from conftest import SHOCKTUBE
+from sph.run import PHYSICS_KEYS, make_particles
+
 BUILDS = {
     "1d": "-DONE_D_SHOCKTUBE -DOMP=2",
     "1d-periodic": "-DONE_D_SHOCKTUBE -DPERIODIC=1.0 -DOMP=2",
@@ -34,7 +37,7 @@ def positions(module, rng):
         lo, size = module.BOXMIN, module.BOXSIZE
     else:
         lo, size = -0.5, 1.0
-    n_clump, n_same = NPART // 5, 12  # 12 coincident > LEAF_SIZE 8: deepest splits
+    n_clump, n_same = NPART // 5, 16  # 16 coincident > LEAF_SIZE 12: deepest splits
     pos = lo + size * rng.random((NPART, dim))
     centre = lo + size * rng.uniform(0.3, 0.7, dim)
     pos[:n_clump] = centre + 0.02 * size * rng.standard_normal((n_clump, dim))
@@ -139,3 +142,40 @@ def test_queries_away_from_particles(module):
         for d in range(module.DIMENSION):
             r2 = r2 + dx[:, d] * dx[:, d]
         assert np.array_equal(found[q], np.nonzero(r2 < radius[q] * radius[q])[0]), q
+
+
+# ------------------------------------------------------- force pass without gather lists
+
+HEAVY = 12.0  # mass factor of one particle: 31 neighbours inside its h, for 26 slots
+
+
+def initial_forces(module, heavy):
+    """Accelerations at t = 0 of the course's shock tube (Ngrid 400), in ID order, with
+    particle 60 (x = -0.35) `heavy` times heavier."""
+    particles, given = make_particles(module, "ONE_D_SHOCKTUBE", SHOCKTUBE)
+    particles["Mass"][60] *= heavy
+    physics = {k: SHOCKTUBE[k] for k in PHYSICS_KEYS if k in SHOCKTUBE}
+    module.Run(particles, physics, 0.0, given, 1e-12)  # density and forces at t = 0
+    return particles[np.argsort(particles["ID"])]
+
+
+def test_force_pass_walks_the_tree_when_a_gather_list_overflows(build):
+    """The density pass keeps each particle's gather list in a row of 2 Nngb + 16
+    slots; a particle with more neighbours inside its h makes the force pass walk the
+    tree instead (hydro.c).  A heavy particle has that many: away from it (3 of its h)
+    the forces must be those of the same tube without it, which uses the lists -- the
+    same pair terms summed in another order, so equal to round-off (1e-13 of the
+    largest acceleration: some 30 terms of at most that size, each rounded to 1e-16
+    of it; a missing or doubled pair would be of order 1) -- and every
+    pair force must still cancel its partner (total momentum change 0 to round-off)."""
+    module = build("-DONE_D_SHOCKTUBE -DOMP=2").module()
+    lists, walk = initial_forces(module, 1.0), initial_forces(module, HEAVY)
+    room = 2 * SHOCKTUBE["Nngb"] + 16  # the rows' first capacity (density.c)
+    assert walk["NumNgb"][60] > room  # the list overflowed: the tree walk was used
+    assert lists["NumNgb"].max() <= room
+    scale = np.abs(lists["Acc"]).max()
+    far = np.abs(walk["Pos"][:, 0] - walk["Pos"][60, 0]) > 3.0 * walk["Hsml"][60]
+    assert far.sum() > len(far) // 2
+    np.testing.assert_allclose(walk["Acc"][far], lists["Acc"][far], rtol=0, atol=1e-13 * scale)
+    momentum = np.sum(walk["Mass"][:, None] * walk["Acc"], axis=0)
+    assert np.all(np.abs(momentum) <= 1e-12 * np.sum(walk["Mass"][:, None] * np.abs(walk["Acc"])))
