@@ -305,7 +305,7 @@ def main(argv=None):
                         default=[o for o, _ in OPTION_SETS])
     parser.add_argument("--no-speedup", action="store_true")
     parser.add_argument("--threads", type=int, default=2,
-                        help="threads of the ladder runs (the speed-up run uses 1)")
+                        help="threads of the ladder runs (the speed-up runs use 1 and 2)")
     args = parser.parse_args(argv)
     repeats = 1 if args.quick else args.repeats
     os.makedirs(RESULTS, exist_ok=True)

@@ -1,7 +1,15 @@
 """Command line: `sph PARAMFILE` (or `python ../sph PARAMFILE`, `python -m sph ...`)."""
 import argparse
+import os
 import signal
 import sys
+
+# Before numpy is imported (by .run): a run never calls BLAS, but numpy's OpenBLAS
+# starts a pool of worker threads at import that spin for a while.  On the 1-D shock
+# tube at Ngrid 4000 they cost 0.08 CPU seconds (5%), and with OMP_NUM_THREADS=2 they
+# compete with the run's threads for the cores.  One BLAS thread, unless the user
+# asked otherwise.  Here, not in __main__.py: the installed `sph` command starts here.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from . import core
 from .buildopts import OptError

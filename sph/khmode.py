@@ -91,14 +91,18 @@ def mode_amplitude(cols):
     return float(2.0 * np.hypot(s / d, c / d))
 
 
+def snapshot_time(path, header):
+    """The time in a snapshot's header."""
+    try:
+        return float(header["time"])
+    except (KeyError, ValueError):
+        raise KHError(f"{path}: no '# time' header line") from None
+
+
 def load(path):
     """(time, header, columns) of a snapshot."""
     header, cols = read_snapshot(path)
-    try:
-        time = float(header["time"])
-    except (KeyError, ValueError):
-        raise KHError(f"{path}: no '# time' header line") from None
-    return time, header, cols
+    return snapshot_time(path, header), header, cols
 
 
 def amplitude_series(paths):
@@ -351,11 +355,7 @@ def plot_maps(grid, out, name="rho", vmin=None, vmax=None, cmap="viridis",
 def _at_time(paths, time):
     """Columns of the snapshot at `time`, found by the headers, read once."""
     for path in paths:
-        try:
-            t = float(read_header(path)["time"])
-        except (KeyError, ValueError):
-            raise KHError(f"{path}: no '# time' header line") from None
-        if abs(t - time) < 1e-9:
+        if abs(snapshot_time(path, read_header(path)) - time) < 1e-9:
             return load(path)[2]
     raise KHError(f"no snapshot at t = {time} among {os.path.dirname(paths[0]) or '.'}"
                   f"/{os.path.basename(paths[0]).rsplit('_', 1)[0]}_<k>.txt")

@@ -34,6 +34,7 @@ def scene_params(param_file, options="", **changes):
 
 
 SHOCKTUBE = scene_params("shocktube/shocktube.param")
+SHOCK_VISC = scene_params("shocktube/shock_variable_alpha.param", "REDUCEVISC")
 SHOCK_AC = scene_params("shocktube/shock_ac.param", "REDUCEVISC AC")
 
 # the builds most tests use

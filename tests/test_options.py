@@ -8,12 +8,11 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ONE_D_AC, PLAIN, SHOCKTUBE, write_param
+from conftest import ONE_D_AC, PLAIN, SHOCK_AC, SHOCK_VISC, SHOCKTUBE, write_param
 from sph import riemann
 from sph.snapshot import read_snapshot
 
 VISC = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DOMP=2"
-REDUCEVISC_KEYS = dict(MinAlpha=0.1, ViscDecayLength=2.0)
 P_STAR = 0.357226  # Riemann star pressure (sph.riemann, DESIGN.md: 0.3572)
 
 
@@ -38,11 +37,10 @@ def contact_blip(cols):
     return np.max(np.abs(cols["P"][near] - P_STAR)) / P_STAR
 
 
-def run_case(build, opt, folder, name, threads=None, **extra):
+def run_case(build, opt, folder, name, scene):
     os.makedirs(folder, exist_ok=True)
-    values = dict(SHOCKTUBE, OutputFileBase=name, **extra)
-    write_param(folder, name + ".param", **values)
-    result = build(opt).run(name + ".param", folder, threads=threads)
+    write_param(folder, name + ".param", **dict(scene, OutputFileBase=name))
+    result = build(opt).run(name + ".param", folder)
     assert result.returncode == 0, result.stderr
     return folder
 
@@ -51,13 +49,13 @@ def run_case(build, opt, folder, name, threads=None, **extra):
 def runs(build, tmp_path_factory):
     base = tmp_path_factory.mktemp("options")
     cases = {
-        "plain": (PLAIN, {}),
-        "visc": (VISC, REDUCEVISC_KEYS),
-        "ac": (ONE_D_AC, dict(REDUCEVISC_KEYS, ArtBulkCondConst=1.0)),
+        "plain": (PLAIN, SHOCKTUBE),
+        "visc": (VISC, SHOCK_VISC),
+        "ac": (ONE_D_AC, SHOCK_AC),
     }
     out = {}
-    for name, (opt, extra) in cases.items():
-        folder = run_case(build, opt, str(base / name), name, **extra)
+    for name, (opt, scene) in cases.items():
+        folder = run_case(build, opt, str(base / name), name, scene)
         out[name] = {k: read_snapshot(os.path.join(folder, f"{name}_{k}.txt"))[1]
                      for k in range(11)}
         out[name]["folder"] = folder
@@ -113,8 +111,8 @@ def test_conservation_with_options(runs, case):
 
 def test_strong_conduction_never_writes_negative_entropy(build, tmp_path):
     folder = str(tmp_path)
-    write_param(folder, "stress.param", **dict(SHOCKTUBE, OutputFileBase="stress",
-                                                ArtBulkCondConst=10.0, **REDUCEVISC_KEYS))
+    write_param(folder, "stress.param", **dict(SHOCK_AC, OutputFileBase="stress",
+                                                ArtBulkCondConst=10.0))
     result = build(ONE_D_AC).run("stress.param", folder)
     written = sorted(f for f in os.listdir(folder) if f.startswith("stress_")
                      and f[7:-4].isdigit())

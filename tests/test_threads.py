@@ -9,19 +9,18 @@ import os
 
 import pytest
 
-from conftest import SHOCKTUBE, scene_params, write_param
+from conftest import SHOCK_AC, SHOCKTUBE, scene_params, write_param
 
 KH = scene_params("kh/kh3.param", "REDUCEVISC AC", OutputFileBase="kh", Ngrid=96,
                   MaxTime=0.1, DtOutput=0.05)
 SEDOV = scene_params("sedov/sedov3.param", "REDUCEVISC AC", OutputFileBase="sedov",
                      Ngrid=17, MaxTime=0.004, DtOutput=0.002)
 TUBE = dict(SHOCKTUBE, Ngrid=8000, MaxTime=0.01, DtOutput=0.005)
-VISC_AC = dict(MinAlpha=0.1, ViscDecayLength=2.0, ArtBulkCondConst=1.0)
 
 CASES = {
     "1d": ("-DONE_D_SHOCKTUBE -DOMP=2", TUBE),
     "1d-periodic-visc-ac": ("-DONE_D_SHOCKTUBE -DPERIODIC=1.0 -DREDUCEVISC -DAC -DOMP=2",
-                            dict(TUBE, **VISC_AC)),
+                            dict(SHOCK_AC, **TUBE)),
     "2d-kh-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DOMP=2", KH),
     "3d-sedov-visc-ac": ("-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2", SEDOV),
 }
