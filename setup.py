@@ -60,7 +60,8 @@ def extension():
         compile_args.append("-fopenmp")
         link_args.append("-fopenmp")
     else:
-        compile_args.append("-Wno-unknown-pragmas")  # the omp pragmas, unused serially
+        # the omp pragmas are unused serially, but for "omp simd" (hydro.c)
+        compile_args += ["-fopenmp-simd", "-Wno-unknown-pragmas"]
     return Extension(
         "sph._sph",
         sources=["sph/_sph.pyx"] + sorted(glob.glob("csrc/*.c")),

@@ -15,66 +15,125 @@
  * opposite sign, so momentum is conserved to round-off.
  */
 #include <math.h>
+#include <string.h>
 
 #include "kernel.h"
 #include "sph.h"
 
-/* The part of one pair's interaction that particle i accumulates. */
-struct pair_sums {
-    double acc[DIM];
-    double dt_entropy; /* viscous heating, in units of A rate times 2 rho^(gamma-1)/(gamma-1) */
-    double vsig_max;
+/* Pairs are evaluated LANES at a time: the fields of LANES neighbours are copied into
+ * short arrays (a gather, which SSE2 has no instruction for), and one loop over the
+ * lanes, vectorised ("omp simd"), does the arithmetic.  Each lane keeps its own sums,
+ * added in lane order once a particle is done, so the results depend on LANES but
+ * not on the vector width the compiler picks (an SSE2 and an AVX-512 build give the
+ * same bits; -ffp-contract=off rules out fused multiply-adds).  Lanes past a
+ * particle's last neighbour are wasted: in 1-D (Nngb 5, about 5 neighbours) one lane,
+ * i.e. plain scalar sums, is fastest; measured on the Sedov blast 8 lanes take the
+ * force loop from 25% to 19.5% of the run, on KH 4 lanes gain 2%, 2 lanes lose 15%. */
+#if DIM == 1
+#define LANES 1
+#elif DIM == 2
+#define LANES 4
+#else
+#define LANES 8
+#endif
+
+/* LANES neighbours j of particle i; lanes past the last neighbour repeat it with
+ * zero mass, which adds nothing to any sum. */
+struct neighbour_block {
+    double dx[DIM][LANES]; /* x_i - x_j */
+    double dv[DIM][LANES]; /* v_i - v_j */
+    double Hinv[LANES], DwNorm[LANES], PresTerm[LANES];
+    double Density[LANES], SoundSpeed[LANES], Balsara[LANES];
+    double Mass[LANES];
+#ifdef REDUCEVISC
+    double AlphaPred[LANES];
+#endif
 #ifdef AC
-    double du_cond;
+    double Pressure[LANES];
 #endif
 };
 
-static inline double viscosity_alpha(const struct hydro_input *pi, const struct hydro_input *pj,
-                                     const struct params *par)
-{
-#ifdef REDUCEVISC
-    (void)par;
-    return 0.5 * (pi->AlphaPred + pj->AlphaPred);
-#else
-    (void)pi;
-    (void)pj;
-    return par->ArtBulkViscConst;
+/* What particle i accumulates, lane by lane. */
+struct pair_sums {
+    double acc[DIM][LANES];
+    double dt_entropy[LANES]; /* viscous heating, in units of A rate times
+                                 2 rho^(gamma-1)/(gamma-1) */
+    double vsig_max[LANES];
+#ifdef AC
+    double du_cond[LANES];
 #endif
+};
+
+/* The m neighbours idx[] (at most LANES used) of particle i into b. */
+static void load_block(const struct hydro_input *in, const struct hydro_input *pi,
+                       const int *idx, int m, struct neighbour_block *b)
+{
+    for (int l = 0; l < LANES; l++) {
+        const struct hydro_input *pj = &in[idx[MIN(l, m - 1)]];
+        for (int d = 0; d < DIM; d++) {
+            b->dx[d][l] = nearest_image(pi->Pos[d] - pj->Pos[d]);
+            b->dv[d][l] = pi->VelPred[d] - pj->VelPred[d];
+        }
+        b->Hinv[l] = pj->Hinv;
+        b->DwNorm[l] = pj->DwNorm;
+        b->PresTerm[l] = pj->PresTerm;
+        b->Density[l] = pj->Density;
+        b->SoundSpeed[l] = pj->SoundSpeed;
+        b->Balsara[l] = pj->Balsara;
+        b->Mass[l] = l < m ? pj->Mass : 0.0;
+#ifdef REDUCEVISC
+        b->AlphaPred[l] = pj->AlphaPred;
+#endif
+#ifdef AC
+        b->Pressure[l] = pj->Pressure;
+#endif
+    }
 }
 
-/* Pair (i, j) at separation dx = x_i - x_j, distance r > 0. */
-static inline void hydro_pair(const struct hydro_input *pi, const struct hydro_input *pj,
-                              const double dx[DIM], double r, const struct params *par,
-                              struct pair_sums *s)
+/* The pairs (i, j) of one block, j != i (r > 0). */
+static void add_block(const struct hydro_input *pi, const struct neighbour_block *b,
+                      const struct params *par, struct pair_sums *s)
 {
-    double dwi = pi->DwNorm * kernel_shape_deriv(r * pi->Hinv);
-    double dwj = pj->DwNorm * kernel_shape_deriv(r * pj->Hinv);
-    double dwbar = 0.5 * (dwi + dwj), rinv = 1.0 / r;
-    double w = 0.0;
-    for (int d = 0; d < DIM; d++)
-        w += (pi->VelPred[d] - pj->VelPred[d]) * dx[d];
-    w *= rinv;
+#pragma omp simd
+    for (int l = 0; l < LANES; l++) {
+        double r2 = 0.0;
+        for (int d = 0; d < DIM; d++)
+            r2 += b->dx[d][l] * b->dx[d][l];
+        double r = sqrt(r2);
+        double dwi = pi->DwNorm * kernel_shape_deriv(r * pi->Hinv);
+        double dwj = b->DwNorm[l] * kernel_shape_deriv(r * b->Hinv[l]);
+        double dwbar = 0.5 * (dwi + dwj), rinv = 1.0 / r;
+        double w = 0.0;
+        for (int d = 0; d < DIM; d++)
+            w += b->dv[d][l] * b->dx[d][l];
+        w *= rinv;
 
-    /* approach speed -min(0, w), by arithmetic: a branch on the sign of w would be
-     * mispredicted half the time */
-    double approach = positive_part(-w);
-    double vsig = pi->SoundSpeed + pj->SoundSpeed + 3.0 * approach;
-    s->vsig_max = MAX(s->vsig_max, vsig);
+        /* approach speed -min(0, w), by arithmetic: a branch on the sign of w would be
+         * mispredicted half the time */
+        double approach = positive_part(-w);
+        double vsig = pi->SoundSpeed + b->SoundSpeed[l] + 3.0 * approach;
+        s->vsig_max[l] = MAX(s->vsig_max[l], vsig);
 
-    double rhobar_inv = 2.0 / (pi->Density + pj->Density);
-    double balsara = 0.5 * (pi->Balsara + pj->Balsara);
-    double visc = viscosity_alpha(pi, pj, par) * 0.5 * vsig * approach * rhobar_inv * balsara;
+        double rhobar_inv = 2.0 / (pi->Density + b->Density[l]);
+        double balsara = 0.5 * (pi->Balsara + b->Balsara[l]);
+#ifdef REDUCEVISC
+        double alpha = 0.5 * (pi->AlphaPred + b->AlphaPred[l]);
+#else
+        double alpha = par->ArtBulkViscConst;
+#endif
+        double visc = alpha * 0.5 * vsig * approach * rhobar_inv * balsara;
 
-    double fac = pj->Mass * (pi->PresTerm * dwi + pj->PresTerm * dwj + visc * dwbar) * rinv;
-    for (int d = 0; d < DIM; d++)
-        s->acc[d] -= fac * dx[d];
-    s->dt_entropy += pj->Mass * visc * w * dwbar;
+        double fac = b->Mass[l] * (pi->PresTerm * dwi + b->PresTerm[l] * dwj + visc * dwbar) * rinv;
+        for (int d = 0; d < DIM; d++)
+            s->acc[d][l] -= fac * b->dx[d][l];
+        s->dt_entropy[l] += b->Mass[l] * visc * w * dwbar;
 
 #ifdef AC
-    double ui = pi->Pressure / pi->Density, uj = pj->Pressure / pj->Density; /* (gamma-1) u */
-    double vsig_u = sqrt(fabs(pi->Pressure - pj->Pressure) * rhobar_inv);
-    s->du_cond += pj->Mass * rhobar_inv * par->ArtBulkCondConst * vsig_u * (ui - uj) * dwbar;
+        double ui = pi->Pressure / pi->Density, uj = b->Pressure[l] / b->Density[l]; /* (gamma-1) u */
+        double vsig_u = sqrt(fabs(pi->Pressure - b->Pressure[l]) * rhobar_inv);
+        s->du_cond[l] += b->Mass[l] * rhobar_inv * par->ArtBulkCondConst * vsig_u * (ui - uj) * dwbar;
 #endif
+    }
 }
 
 /* Morris & Monaghan (1997): dalpha/dt = -(alpha - MinAlpha)/tau
@@ -110,45 +169,80 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 #endif
 }
 
-/* Add the pairs of particle i with the n neighbours idx[] (skipping i itself). */
-static void add_pairs(const struct hydro_input *in, int i, const int *idx, int n,
-                      const struct params *par, struct pair_sums *sums)
+static void start_sums(struct pair_sums *s, const struct hydro_input *pi)
 {
-    const struct hydro_input *pi = &in[i];
-    /* a local copy: *sums might alias the doubles of in[] for all the compiler knows,
-     * which would make it store and reload every sum at every pair */
-    struct pair_sums local = *sums, *s = &local;
-    for (int k = 0; k < n; k++) {
-        int j = idx[k];
-        if (j == i)
-            continue;
-        const struct hydro_input *pj = &in[j];
-        double dx[DIM], r2 = 0.0;
-        for (int d = 0; d < DIM; d++) {
-            dx[d] = nearest_image(pi->Pos[d] - pj->Pos[d]);
-            r2 += dx[d] * dx[d];
-        }
-        hydro_pair(pi, pj, dx, sqrt(r2), par, s);
+    for (int l = 0; l < LANES; l++) {
+        for (int d = 0; d < DIM; d++)
+            s->acc[d][l] = 0.0;
+        s->dt_entropy[l] = 0.0;
+        s->vsig_max[l] = 2.0 * pi->SoundSpeed;
+#ifdef AC
+        s->du_cond[l] = 0.0;
+#endif
     }
-    *sums = local;
 }
 
-/* Acceleration, entropy rate and signal velocity of particle i from its sums. */
-static void finish_particle(struct particle *p, const struct pair_sums *s,
-                            const struct params *par)
+static double lane_sum(const double x[LANES])
 {
+    double sum = 0.0;
+    for (int l = 0; l < LANES; l++)
+        sum += x[l];
+    return sum;
+}
+
+/* Acceleration, entropy rate and signal velocity of particle i from its n force
+ * neighbours idx[] (i not among them). */
+static void force_on(struct particle *p, const struct hydro_input *in, int i,
+                     const int *idx, int n, const struct params *par)
+{
+    struct pair_sums s;
+    struct neighbour_block b;
+    start_sums(&s, &in[i]);
+    for (int k = 0; k < n; k += LANES) {
+        load_block(in, &in[i], idx + k, n - k, &b);
+        add_block(&in[i], &b, par, &s);
+    }
     double gm1 = par->Gamma - 1.0;
     for (int d = 0; d < DIM; d++)
-        p->Acc[d] = s->acc[d];
+        p->Acc[d] = lane_sum(s.acc[d]);
     double rho_gm1 = pow(p->Density, gm1);
-    p->DtEntropy = 0.5 * gm1 / rho_gm1 * s->dt_entropy; /* dA = (gamma-1)/rho^(gamma-1) du */
+    /* dA = (gamma-1)/rho^(gamma-1) du */
+    p->DtEntropy = 0.5 * gm1 / rho_gm1 * lane_sum(s.dt_entropy);
 #ifdef AC
-    p->DtEntropy += s->du_cond / rho_gm1; /* du_cond carries its (gamma-1) */
+    p->DtEntropy += lane_sum(s.du_cond) / rho_gm1; /* du_cond carries its (gamma-1) */
 #endif
-    p->MaxSignalVel = s->vsig_max;
+    double vsig_max = s.vsig_max[0];
+    for (int l = 1; l < LANES; l++)
+        vsig_max = MAX(vsig_max, s.vsig_max[l]);
+    p->MaxSignalVel = vsig_max;
 #ifdef REDUCEVISC
     p->DtAlpha = alpha_rate(p, par);
 #endif
+}
+
+/* Particle i's force neighbours in one list, so that no block of LANES is split
+ * between two: its gather list, then the one-sided rest (tree.c). */
+static int merge_neighbours(const struct tree *t, int i, struct ngb_list *list)
+{
+    const int *gather = &t->gather[(size_t)i * t->gather_cap];
+    const int *scatter = &t->scatter[t->scatter_start[i]];
+    int ngather = t->ngather[i], nscatter = t->scatter_start[i + 1] - t->scatter_start[i];
+    if (ngb_list_reserve(list, ngather + nscatter))
+        return -1;
+    memcpy(list->idx, gather, sizeof(int) * (size_t)ngather);
+    memcpy(list->idx + ngather, scatter, sizeof(int) * (size_t)nscatter);
+    list->n = ngather + nscatter;
+    return 0;
+}
+
+/* Remove particle i from its own neighbour list (the tree walk finds it too). */
+static void drop_self(struct ngb_list *list, int i)
+{
+    int n = 0;
+    for (int k = 0; k < list->n; k++)
+        if (list->idx[k] != i)
+            list->idx[n++] = list->idx[k];
+    list->n = n;
 }
 
 /* Gather + scatter neighbours (r < max(h_i, h_j)): particle i's gather list and the
@@ -174,11 +268,11 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
              * tree order carry about the same work. */
 #pragma omp for schedule(static)
             for (int i = 0; i < npart; i++) {
-                struct pair_sums s = {{0.0}, 0.0, 2.0 * in[i].SoundSpeed};
-                add_pairs(in, i, &t->gather[(size_t)i * t->gather_cap], t->ngather[i], par, &s);
-                add_pairs(in, i, &t->scatter[t->scatter_start[i]],
-                          t->scatter_start[i + 1] - t->scatter_start[i], par, &s);
-                finish_particle(&P[i], &s, par);
+                if (merge_neighbours(t, i, &w->list)) {
+                    nomem = 1;
+                    continue;
+                }
+                force_on(&P[i], in, i, w->list.idx, w->list.n, par);
             }
         } else {
 #pragma omp for schedule(dynamic, 2)
@@ -193,9 +287,8 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                         nomem = 1;
                         break;
                     }
-                    struct pair_sums s = {{0.0}, 0.0, 2.0 * in[i].SoundSpeed};
-                    add_pairs(in, i, w->list.idx, w->list.n, par, &s);
-                    finish_particle(&P[i], &s, par);
+                    drop_self(&w->list, i);
+                    force_on(&P[i], in, i, w->list.idx, w->list.n, par);
                 }
             }
         }
