@@ -15,7 +15,6 @@
  * opposite sign, so momentum is conserved to round-off.
  */
 #include <math.h>
-#include <string.h>
 
 #include "kernel.h"
 #include "sph.h"
@@ -190,18 +189,37 @@ static double lane_sum(const double x[LANES])
     return sum;
 }
 
-/* Acceleration, entropy rate and signal velocity of particle i from its n force
- * neighbours idx[] (i not among them). */
+/* Add the pairs of particle i with the m neighbours idx[] (at most LANES). */
+static void add_pairs(const struct hydro_input *in, int i, const int *idx, int m,
+                      const struct params *par, struct pair_sums *s)
+{
+    struct neighbour_block b;
+    load_block(in, &in[i], idx, m, &b);
+    add_block(&in[i], &b, par, s);
+}
+
+/* Acceleration, entropy rate and signal velocity of particle i from its force
+ * neighbours: the ngather of its gather list, then the nscatter one-sided ones (i
+ * not among them), in blocks of LANES; the block where the first list ends is
+ * completed from the second. */
 static void force_on(struct particle *p, const struct hydro_input *in, int i,
-                     const int *idx, int n, const struct params *par)
+                     const int *gather, int ngather, const int *scatter, int nscatter,
+                     const struct params *par)
 {
     struct pair_sums s;
-    struct neighbour_block b;
     start_sums(&s, &in[i]);
-    for (int k = 0; k < n; k += LANES) {
-        load_block(in, &in[i], idx + k, n - k, &b);
-        add_block(&in[i], &b, par, &s);
-    }
+    int k = 0, m = 0, stitch[LANES];
+    for (; k + LANES <= ngather; k += LANES)
+        add_pairs(in, i, gather + k, LANES, par, &s);
+    while (k < ngather)
+        stitch[m++] = gather[k++];
+    for (k = 0; k < nscatter && m < LANES; k++)
+        stitch[m++] = scatter[k];
+    if (m > 0)
+        add_pairs(in, i, stitch, m, par, &s);
+    for (; k < nscatter; k += LANES)
+        add_pairs(in, i, scatter + k, MIN(LANES, nscatter - k), par, &s);
+
     double gm1 = par->Gamma - 1.0;
     for (int d = 0; d < DIM; d++)
         p->Acc[d] = lane_sum(s.acc[d]);
@@ -218,21 +236,6 @@ static void force_on(struct particle *p, const struct hydro_input *in, int i,
 #ifdef REDUCEVISC
     p->DtAlpha = alpha_rate(p, par);
 #endif
-}
-
-/* Particle i's force neighbours in one list, so that no block of LANES is split
- * between two: its gather list, then the one-sided rest (tree.c). */
-static int merge_neighbours(const struct tree *t, int i, struct ngb_list *list)
-{
-    const int *gather = &t->gather[(size_t)i * t->gather_cap];
-    const int *scatter = &t->scatter[t->scatter_start[i]];
-    int ngather = t->ngather[i], nscatter = t->scatter_start[i + 1] - t->scatter_start[i];
-    if (ngb_list_reserve(list, ngather + nscatter))
-        return -1;
-    memcpy(list->idx, gather, sizeof(int) * (size_t)ngather);
-    memcpy(list->idx + ngather, scatter, sizeof(int) * (size_t)nscatter);
-    list->n = ngather + nscatter;
-    return 0;
 }
 
 /* Remove particle i from its own neighbour list (the tree walk finds it too). */
@@ -268,11 +271,9 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
              * tree order carry about the same work. */
 #pragma omp for schedule(static)
             for (int i = 0; i < npart; i++) {
-                if (merge_neighbours(t, i, &w->list)) {
-                    nomem = 1;
-                    continue;
-                }
-                force_on(&P[i], in, i, w->list.idx, w->list.n, par);
+                force_on(&P[i], in, i, &t->gather[(size_t)i * t->gather_cap], t->ngather[i],
+                         &t->scatter[t->scatter_start[i]],
+                         t->scatter_start[i + 1] - t->scatter_start[i], par);
             }
         } else {
 #pragma omp for schedule(dynamic, 2)
@@ -288,7 +289,7 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                         break;
                     }
                     drop_self(&w->list, i);
-                    force_on(&P[i], in, i, w->list.idx, w->list.n, par);
+                    force_on(&P[i], in, i, w->list.idx, w->list.n, NULL, 0, par);
                 }
             }
         }

@@ -238,7 +238,6 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
                double radius, int scatter, struct ngb_list *list);
 int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int scatter,
                struct ngb_ranges *ranges, struct ngb_list *list);
-int ngb_list_reserve(struct ngb_list *list, int n);
 int ngb_reserve_gather(struct tree *t, int cap);
 int ngb_transpose(struct tree *t);
 

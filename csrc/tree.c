@@ -421,7 +421,7 @@ int ngb_collect(const struct tree *t, const double centre[DIM], const double hal
     return 0;
 }
 
-int ngb_list_reserve(struct ngb_list *list, int n)
+static int list_reserve(struct ngb_list *list, int n)
 {
     int cap = list->cap; /* the two arrays share it */
     return reserve((void **)&list->idx, &cap, n, sizeof(int)) ||
@@ -450,7 +450,7 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
     int total = 1; /* one spare slot: the loop below writes before it decides */
     for (int k = 0; k < ranges->n; k++)
         total += t->nodes[ranges->leaf[k]].count;
-    if (ngb_list_reserve(list, total))
+    if (list_reserve(list, total))
         return -1;
     double r2max = radius * radius, point[DIM] = {0.0};
     int n = 0;

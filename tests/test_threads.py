@@ -1,15 +1,21 @@
-"""Bit-for-bit identical outputs for 1 and 2 threads, in every dimension and option.
+"""Bit-for-bit identical outputs for 1 and 2 threads, in every dimension and option,
+and for builds of different vector width.
 
 Every loop is in gather form and writes only its own particle, so the thread count
 cannot change a single bit.  Below PARALLEL_MIN_PARTICLES particles the core runs
 serially (a parallel region costs more than the loop), so each case here has more
 particles than that, and the test checks it: otherwise it would prove nothing.
+The force loop sums in a fixed number of lanes (hydro.c), so a build for this
+machine's widest vectors gives the bits of the default SSE2 build.
 """
 import os
+import shutil
+import subprocess
 
 import pytest
 
-from conftest import SHOCK_AC, SHOCKTUBE, scene_params, write_param
+from conftest import ROOT, SHOCK_AC, SHOCKTUBE, scene_params, write_param
+from sph.variants import Build
 
 KH = scene_params("kh/kh3.param", "REDUCEVISC AC", OutputFileBase="kh", Ngrid=96,
                   MaxTime=0.1, DtOutput=0.05)
@@ -36,27 +42,60 @@ def outputs(folder, base):
     return contents
 
 
+def run_outputs(variant, folder, params, threads):
+    os.makedirs(folder)
+    write_param(folder, "run.param", **params)
+    result = variant.run("run.param", folder, threads=threads)
+    assert result.returncode == 0, result.stderr
+    assert f"{threads} thread(s)" in result.stdout
+    npart = int(result.stdout.split(" particles")[0].split()[-1])
+    # the parallel code paths are taken only above this many particles
+    assert npart > variant.module().PARALLEL_MIN_PARTICLES
+    got = outputs(folder, params["OutputFileBase"])
+    base = params["OutputFileBase"]
+    assert set(got) == {f"{base}_{k}.txt" for k in range(3)} | {f"{base}_conservation.txt"}
+    return got
+
+
 @pytest.mark.parametrize("case", list(CASES))
 def test_one_and_two_threads_bit_identical(build, tmp_path, case):
     opt, params = CASES[case]
     variant = build(opt)
-    got = {}
-    for threads in (1, 2):
-        folder = str(tmp_path / str(threads))
-        os.makedirs(folder)
-        write_param(folder, "run.param", **params)
-        result = variant.run("run.param", folder, threads=threads)
-        assert result.returncode == 0, result.stderr
-        assert f"{threads} thread(s)" in result.stdout
-        npart = int(result.stdout.split(" particles")[0].split()[-1])
-        # the parallel code paths are taken only above this many particles
-        assert npart > variant.module().PARALLEL_MIN_PARTICLES
-        got[threads] = outputs(folder, params["OutputFileBase"])
-    base = params["OutputFileBase"]
-    expected = {f"{base}_{k}.txt" for k in range(3)} | {f"{base}_conservation.txt"}
-    assert set(got[1]) == set(got[2]) == expected
-    for name in got[1]:
-        assert got[1][name] == got[2][name], name
+    one, two = (run_outputs(variant, str(tmp_path / str(n)), params, n) for n in (1, 2))
+    for name in one:
+        assert one[name] == two[name], name
+
+
+def machine_has_avx2():
+    try:
+        with open("/proc/cpuinfo") as f:
+            return " avx2" in f.read()
+    except OSError:
+        return False
+
+
+def uses_ymm_registers(variant):
+    """Whether objdump finds 256-bit vector instructions in the build's extension."""
+    folder = os.path.join(variant.lib, "sph")
+    so = next(os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".so"))
+    text = subprocess.run(["objdump", "-d", so], capture_output=True, text=True).stdout
+    return "%ymm" in text
+
+
+@pytest.mark.skipif(not machine_has_avx2(),
+                    reason="no AVX2 here: -march=native would build the SSE2 code again")
+@pytest.mark.parametrize("case", ["2d-kh-visc-ac", "3d-sedov-visc-ac"])
+def test_wider_vectors_give_the_same_bits(build, tmp_path, monkeypatch, case):
+    opt, params = CASES[case]
+    default = build(opt)
+    monkeypatch.setenv("CFLAGS", "-march=native")  # setuptools appends it to its flags
+    native = Build(opt, base=os.path.join(ROOT, "tests", ".builds", "march-native")).ensure()
+    if shutil.which("objdump"):  # the flag arrived: the native build uses AVX registers
+        assert uses_ymm_registers(native) and not uses_ymm_registers(default)
+    plain = run_outputs(default, str(tmp_path / "sse2"), params, 2)
+    wide = run_outputs(native, str(tmp_path / "native"), params, 2)
+    for name in plain:
+        assert plain[name] == wide[name], name
 
 
 def test_serial_build_gives_the_same_numbers(build, tmp_path):
