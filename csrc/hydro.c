@@ -189,37 +189,37 @@ static double lane_sum(const double x[LANES])
     return sum;
 }
 
-/* Add the pairs of particle i with the m neighbours idx[] (at most LANES). */
-static void add_pairs(const struct hydro_input *in, int i, const int *idx, int m,
-                      const struct params *par, struct pair_sums *s)
+/* The indices of block k (neighbours k .. k + m - 1) of the gather list followed by
+ * the one-sided list: a pointer into one of them, or, for the block where the gather
+ * list ends, a copy in stitch[]. */
+static inline const int *block_indices(const int *gather, int ngather, const int *scatter,
+                                       int k, int m, int stitch[LANES])
 {
-    struct neighbour_block b;
-    load_block(in, &in[i], idx, m, &b);
-    add_block(&in[i], &b, par, s);
+    if (k + m <= ngather)
+        return gather + k;
+    if (k >= ngather)
+        return scatter + (k - ngather);
+    for (int l = 0; l < m; l++)
+        stitch[l] = k + l < ngather ? gather[k + l] : scatter[k + l - ngather];
+    return stitch;
 }
 
 /* Acceleration, entropy rate and signal velocity of particle i from its force
  * neighbours: the ngather of its gather list, then the nscatter one-sided ones (i
- * not among them), in blocks of LANES; the block where the first list ends is
- * completed from the second. */
+ * not among them), in blocks of LANES. */
 static void force_on(struct particle *p, const struct hydro_input *in, int i,
                      const int *gather, int ngather, const int *scatter, int nscatter,
                      const struct params *par)
 {
     struct pair_sums s;
+    struct neighbour_block b;
+    int n = ngather + nscatter, stitch[LANES];
     start_sums(&s, &in[i]);
-    int k = 0, m = 0, stitch[LANES];
-    for (; k + LANES <= ngather; k += LANES)
-        add_pairs(in, i, gather + k, LANES, par, &s);
-    while (k < ngather)
-        stitch[m++] = gather[k++];
-    for (k = 0; k < nscatter && m < LANES; k++)
-        stitch[m++] = scatter[k];
-    if (m > 0)
-        add_pairs(in, i, stitch, m, par, &s);
-    for (; k < nscatter; k += LANES)
-        add_pairs(in, i, scatter + k, MIN(LANES, nscatter - k), par, &s);
-
+    for (int k = 0; k < n; k += LANES) {
+        int m = MIN(LANES, n - k);
+        load_block(in, &in[i], block_indices(gather, ngather, scatter, k, m, stitch), m, &b);
+        add_block(&in[i], &b, par, &s);
+    }
     double gm1 = par->Gamma - 1.0;
     for (int d = 0; d < DIM; d++)
         p->Acc[d] = lane_sum(s.acc[d]);
