@@ -23,8 +23,9 @@
  * short arrays (a gather, which SSE2 has no instruction for), and one loop over the
  * lanes, vectorised ("omp simd"), does the arithmetic.  Each lane keeps its own sums,
  * added in lane order once a particle is done, so the results depend on LANES but
- * not on the vector width the compiler picks (an SSE2 and an AVX-512 build give the
- * same bits; -ffp-contract=off rules out fused multiply-adds).  Lanes past a
+ * not on the vector width the compiler picks (the SSE2 build and a -march=native build
+ * on an AVX-512 machine give the same bits; -ffp-contract=off rules out fused
+ * multiply-adds).  Lanes past a
  * particle's last neighbour are wasted: in 1-D (Nngb 5, about 5 neighbours) one lane,
  * i.e. plain scalar sums, is fastest; measured on the Sedov blast 8 lanes take the
  * force loop from 25% to 19.5% of the run, on KH 4 lanes gain 2%, 2 lanes lose 15%. */
