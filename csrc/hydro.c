@@ -25,10 +25,10 @@
  * added in lane order once a particle is done, so the results depend on LANES but
  * not on the vector width the compiler picks (the SSE2 build and a -march=native build
  * on an AVX-512 machine give the same bits; -ffp-contract=off rules out fused
- * multiply-adds).  Lanes past a
- * particle's last neighbour are wasted: in 1-D (Nngb 5, about 5 neighbours) one lane,
- * i.e. plain scalar sums, is fastest; measured on the Sedov blast 8 lanes take the
- * force loop from 25% to 19.5% of the run, on KH 4 lanes gain 2%, 2 lanes lose 15%. */
+ * multiply-adds).  Lanes past a particle's last neighbour are wasted.  Measured: in
+ * 3-D 8 lanes take the force loop from 4.5 to 3.4 s of an 18 s Sedov run; in 2-D 4
+ * lanes gain 2% of a KH run, 2 lanes lose 15%; in 1-D (about 5 neighbours) one lane,
+ * i.e. plain scalar sums, is fastest. */
 #if DIM == 1
 #define LANES 1
 #elif DIM == 2
@@ -190,6 +190,14 @@ static double lane_sum(const double x[LANES])
     return sum;
 }
 
+static double lane_max(const double x[LANES])
+{
+    double most = x[0];
+    for (int l = 1; l < LANES; l++)
+        most = MAX(most, x[l]);
+    return most;
+}
+
 /* The indices of block k (neighbours k .. k + m - 1) of the gather list followed by
  * the one-sided list: a pointer into one of them, or, for the block where the gather
  * list ends, a copy in stitch[]. */
@@ -230,10 +238,7 @@ static void force_on(struct particle *p, const struct hydro_input *in, int i,
 #ifdef AC
     p->DtEntropy += lane_sum(s.du_cond) / rho_gm1; /* du_cond carries its (gamma-1) */
 #endif
-    double vsig_max = s.vsig_max[0];
-    for (int l = 1; l < LANES; l++)
-        vsig_max = MAX(vsig_max, s.vsig_max[l]);
-    p->MaxSignalVel = vsig_max;
+    p->MaxSignalVel = lane_max(s.vsig_max);
 #ifdef REDUCEVISC
     p->DtAlpha = alpha_rate(p, par);
 #endif
