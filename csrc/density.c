@@ -5,7 +5,9 @@
  * W = sigma/h^D w(r/h) this reads  g(h) = sum_j m_j w(r_ij/h) - m_i Nngb/(alpha_D sigma)
  * = 0, and g grows monotonically with h, so a Newton iteration kept inside a
  * bisection bracket always converges.  The neighbours are gathered once within a
- * margin around the current h and reused for every iteration that stays inside it.
+ * margin around the current h and reused for every iteration that stays inside it;
+ * each iteration takes all the density's sums, so the one that converges has given
+ * rho, the grad-h factor, div v and curl v as well.
  */
 #include <float.h>
 #include <math.h>
@@ -21,18 +23,63 @@
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
 #define H_MAX_ITER 200
 
-/* g(h) and dg/dh over the gathered neighbours (r[k] their distances). */
-static void constraint(const struct density_input *in, const struct ngb_list *list,
-                       const double *r, double h, double target, double *g, double *dg)
+/* Sums over a particle's neighbours at a trial h (kernel_sums). */
+struct kernel_sums {
+    double w;    /* sum m_j w(u_ij): g(h) = w - target */
+    double dg;   /* dg/dh */
+    double dh;   /* sum m_j (D w + u w'), for d rho / dh */
+    double div;  /* sum m_j w'/r v_ij . x_ij */
+    double curl; /* |sum m_j w'/r x_ij x v_ij| */
+};
+
+/* The sums over the gathered neighbours (r[k] their distances) at a trial h, in the
+ * dimensionless w(u), w'(u); the factors of h are applied once, in set_density.
+ * w = w' = 0 from u = 1 on, so the candidates beyond h add exact zeros: each Newton
+ * step's sums are those over the neighbours inside h, and the last step's give the
+ * density without a further pass. */
+static void kernel_sums(const struct density_input *pi, const struct density_input *in,
+                        const struct ngb_list *list, const double *r, double h,
+                        struct kernel_sums *s)
 {
-    double sum = 0.0, dsum = 0.0, hinv = 1.0 / h;
-    for (int k = 0; k < list->n; k++) { /* w(u) = 0 from u = 1 on: no branch needed */
-        double m = in[list->idx[k]].Mass, u = r[k] * hinv;
-        sum += m * kernel_shape(u);
-        dsum -= m * kernel_shape_deriv(u) * u * hinv;
+    double hinv = 1.0 / h, sum_w = 0.0, dg = 0.0, sum_dh = 0.0, div = 0.0;
+#if DIM == 2
+    double curl = 0.0;
+#elif DIM == 3
+    double curl[3] = {0.0, 0.0, 0.0};
+#endif
+    for (int k = 0; k < list->n; k++) {
+        const struct density_input *pj = &in[list->idx[k]];
+        double u = r[k] * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
+        sum_w += pj->Mass * w;
+        dg -= pj->Mass * dw * u * hinv;
+        sum_dh += pj->Mass * (DIM * w + u * dw);
+        /* w'(0) = 0, so i itself (r = 0) adds nothing; the max only avoids 0/0 */
+        double dx[DIM], dv[DIM], fac = pj->Mass * dw / MAX(r[k], DBL_MIN), vdotx = 0.0;
+        for (int d = 0; d < DIM; d++) {
+            dx[d] = nearest_image(pi->Pos[d] - pj->Pos[d]);
+            dv[d] = pi->VelPred[d] - pj->VelPred[d];
+            vdotx += dv[d] * dx[d];
+        }
+        div -= fac * vdotx;
+#if DIM == 2
+        curl += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
+#elif DIM == 3
+        curl[0] += fac * (dx[1] * dv[2] - dx[2] * dv[1]);
+        curl[1] += fac * (dx[2] * dv[0] - dx[0] * dv[2]);
+        curl[2] += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
+#endif
     }
-    *g = sum - target;
-    *dg = dsum;
+    s->w = sum_w;
+    s->dg = dg;
+    s->dh = sum_dh;
+    s->div = div;
+#if DIM == 2
+    s->curl = fabs(curl);
+#elif DIM == 3
+    s->curl = sqrt(curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]);
+#else
+    s->curl = 0.0;
+#endif
 }
 
 /* Replace the list's squared distances by distances, in place: every use below
@@ -46,10 +93,11 @@ static double *neighbour_distances(struct ngb_list *list)
 }
 
 /* Solve the smoothing-length constraint for particle i, starting from the neighbours
- * in w->list (all j within SEARCH_MARGIN h_i); returns 0 on convergence, -1 if the
- * iteration did not converge, -2 when out of memory. */
+ * in w->list (all j within SEARCH_MARGIN h_i), and keep the sums at the solution in
+ * *s; returns 0 on convergence, -1 if the iteration did not converge (h and *s then
+ * those of the last iterate), -2 when out of memory. */
 static int solve_hsml(struct particle *P, int i, const struct params *par,
-                      const struct tree *t, struct ngb_work *w)
+                      const struct tree *t, struct ngb_work *w, struct kernel_sums *s)
 {
     double target = P[i].Mass * par->Nngb / (VOLUME_FACTOR * KERNEL_NORM);
     double h = P[i].Hsml, lo = 0.0, hi = INFINITY;
@@ -58,12 +106,11 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     int iter = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            double g, dg;
-            constraint(t->density, &w->list, r, h, target, &g, &dg);
-            if (fabs(g) <= H_TOLERANCE * target) {
-                P[i].Hsml = h;
+            kernel_sums(&t->density[i], t->density, &w->list, r, h, s);
+            double g = s->w - target, dg = s->dg;
+            P[i].Hsml = h;
+            if (fabs(g) <= H_TOLERANCE * target)
                 return 0;
-            }
             if (g < 0.0)
                 lo = h;
             else
@@ -80,88 +127,39 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             return -2;
         r = neighbour_distances(&w->list);
     }
-    P[i].Hsml = h;
     return -1;
 }
 
-/* Keep, in place, the neighbours inside the converged h (i itself included); the
- * list's r2 holds distances r here (see neighbour_distances). */
-static void keep_inside(struct ngb_list *list, double h)
+/* Density, grad-h factor, div v and |curl v| of particle i from the sums at its h:
+ * W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',  dW/dh = -sigma h^-(D+1) (D w + u w'). */
+static void set_density(struct particle *pi, const struct kernel_sums *s)
 {
-    int n = 0;
-    for (int k = 0; k < list->n; k++) { /* branch-free, as in ngb_select */
-        list->idx[n] = list->idx[k];
-        list->r2[n] = list->r2[k];
-        n += list->r2[k] < h;
-    }
-    list->n = n;
-}
-
-/* Density, grad-h factor, div v and |curl v| of particle i from the neighbours inside
- * its converged h.  The sums run over the dimensionless w(u), w'(u); the factors of
- * h are applied once at the end:  W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',
- * dW/dh = -sigma h^-(D+1) (D w + u w'). */
-static void density_sums(struct particle *pi, const struct density_input *in,
-                         const struct ngb_list *list)
-{
-    double h = pi->Hsml, hinv = 1.0 / h;
-    double sum_w = 0.0, sum_dh = 0.0, div = 0.0;
-#if DIM == 2
-    double curl = 0.0;
-#elif DIM == 3
-    double curl[3] = {0.0, 0.0, 0.0};
-#endif
-    for (int k = 0; k < list->n; k++) {
-        double r = list->r2[k]; /* holds the distance after solve_hsml */
-        const struct density_input *pj = &in[list->idx[k]];
-        double u = r * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
-        sum_w += pj->Mass * w;
-        sum_dh += pj->Mass * (DIM * w + u * dw);
-        /* w'(0) = 0, so i itself (r = 0) adds nothing; the max only avoids 0/0 */
-        double dx[DIM], dv[DIM], fac = pj->Mass * dw / MAX(r, DBL_MIN), vdotx = 0.0;
-        for (int d = 0; d < DIM; d++) {
-            dx[d] = nearest_image(pi->Pos[d] - pj->Pos[d]);
-            dv[d] = pi->VelPred[d] - pj->VelPred[d];
-            vdotx += dv[d] * dx[d];
-        }
-        div -= fac * vdotx;
-#if DIM == 2
-        curl += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
-#elif DIM == 3
-        curl[0] += fac * (dx[1] * dv[2] - dx[2] * dv[1]);
-        curl[1] += fac * (dx[2] * dv[0] - dx[0] * dv[2]);
-        curl[2] += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
-#endif
-    }
-    double norm = KERNEL_NORM / pow_dim(h), dnorm = norm * hinv;
-    double rho = norm * sum_w, drho_dh = -dnorm * sum_dh;
+    double h = pi->Hsml, norm = KERNEL_NORM / pow_dim(h), dnorm = norm * (1.0 / h);
+    double rho = norm * s->w, drho_dh = -dnorm * s->dh;
     pi->Density = rho;
     pi->DhsmlDensityFactor = 1.0 / (1.0 + h * drho_dh / (DIM * rho));
-    pi->DivVel = dnorm * div / rho;
-#if DIM == 1
-    pi->CurlVel = 0.0;
-#elif DIM == 2
-    pi->CurlVel = dnorm * fabs(curl) / rho;
-#else
-    pi->CurlVel = dnorm * sqrt(curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]) / rho;
-#endif
-    pi->NumNgb = list->n;
+    pi->DivVel = dnorm * s->div / rho;
+    pi->CurlVel = dnorm * s->curl / rho;
 }
 
-/* Keep particle i's gather list (j != i with r_ij < h_i, all of the list but i) for
- * the force pass; returns 1 if it does not fit. */
-static int store_gather_list(struct tree *t, int i, const struct ngb_list *list)
+/* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
+ * count its neighbours, i itself included (the list's r2 holds distances r here, see
+ * neighbour_distances); returns 1 if the list does not fit. */
+static int store_gather_list(struct tree *t, struct particle *pi, int i,
+                             const struct ngb_list *list)
 {
     int n = 0, cap = t->gather_cap, *g = &t->gather[(size_t)i * cap];
+    double h = pi->Hsml;
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
-        if (j != i) {
+        if (list->r2[k] < h && j != i) {
             if (n < cap)
                 g[n] = j;
             n++;
         }
     }
     t->ngather[i] = n;
+    pi->NumNgb = n + 1; /* i is in its own list: r = 0 */
     return n > cap;
 }
 
@@ -208,16 +206,16 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                     nomem = 1;
                     continue;
                 }
-                int status = solve_hsml(P, i, par, t, w);
+                struct kernel_sums sums;
+                int status = solve_hsml(P, i, par, t, w, &sums);
                 if (status == -2) {
                     nomem = 1;
                     continue;
                 }
                 if (status == -1 && i < failed)
                     failed = i;
-                keep_inside(&w->list, P[i].Hsml);
-                density_sums(&P[i], t->density, &w->list);
-                overflow |= store_gather_list(t, i, &w->list);
+                set_density(&P[i], &sums);
+                overflow |= store_gather_list(t, &P[i], i, &w->list);
             }
         }
     }
