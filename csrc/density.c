@@ -23,8 +23,8 @@
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
 #define H_MAX_ITER 200
 
-/* Sums over a particle's neighbours at a trial h (kernel_sums). */
-struct kernel_sums {
+/* Sums over a particle's neighbours at a trial h (sum_neighbours). */
+struct neighbour_sums {
     double w;    /* sum m_j w(u_ij): g(h) = w - target */
     double dg;   /* dg/dh */
     double dh;   /* sum m_j (D w + u w'), for d rho / dh */
@@ -37,10 +37,11 @@ struct kernel_sums {
  * w = w' = 0 from u = 1 on, so the candidates beyond h add exact zeros: each Newton
  * step's sums are those over the neighbours inside h, and the last step's give the
  * density without a further pass. */
-static void kernel_sums(const struct density_input *pi, const struct density_input *in,
-                        const struct ngb_list *list, const double *r, double h,
-                        struct kernel_sums *s)
+static void sum_neighbours(const struct density_input *in, int i,
+                           const struct ngb_list *list, const double *r, double h,
+                           struct neighbour_sums *s)
 {
+    const struct density_input *pi = &in[i];
     double hinv = 1.0 / h, sum_w = 0.0, dg = 0.0, sum_dh = 0.0, div = 0.0;
 #if DIM == 2
     double curl = 0.0;
@@ -97,7 +98,7 @@ static double *neighbour_distances(struct ngb_list *list)
  * *s; returns 0 on convergence, -1 if the iteration did not converge (h and *s then
  * those of the last iterate), -2 when out of memory. */
 static int solve_hsml(struct particle *P, int i, const struct params *par,
-                      const struct tree *t, struct ngb_work *w, struct kernel_sums *s)
+                      const struct tree *t, struct ngb_work *w, struct neighbour_sums *s)
 {
     double target = P[i].Mass * par->Nngb / (VOLUME_FACTOR * KERNEL_NORM);
     double h = P[i].Hsml, lo = 0.0, hi = INFINITY;
@@ -106,7 +107,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     int iter = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            kernel_sums(&t->density[i], t->density, &w->list, r, h, s);
+            sum_neighbours(t->density, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
             if (fabs(g) <= H_TOLERANCE * target)
@@ -132,7 +133,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
 
 /* Density, grad-h factor, div v and |curl v| of particle i from the sums at its h:
  * W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',  dW/dh = -sigma h^-(D+1) (D w + u w'). */
-static void set_density(struct particle *pi, const struct kernel_sums *s)
+static void set_density(struct particle *pi, const struct neighbour_sums *s)
 {
     double h = pi->Hsml, norm = KERNEL_NORM / pow_dim(h), dnorm = norm * (1.0 / h);
     double rho = norm * s->w, drho_dh = -dnorm * s->dh;
@@ -145,11 +146,11 @@ static void set_density(struct particle *pi, const struct kernel_sums *s)
 /* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
  * count its neighbours, i itself included (the list's r2 holds distances r here, see
  * neighbour_distances); returns 1 if the list does not fit. */
-static int store_gather_list(struct tree *t, struct particle *pi, int i,
+static int store_gather_list(struct tree *t, struct particle *P, int i,
                              const struct ngb_list *list)
 {
     int n = 0, cap = t->gather_cap, *g = &t->gather[(size_t)i * cap];
-    double h = pi->Hsml;
+    double h = P[i].Hsml;
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
         if (list->r2[k] < h && j != i) {
@@ -159,7 +160,7 @@ static int store_gather_list(struct tree *t, struct particle *pi, int i,
         }
     }
     t->ngather[i] = n;
-    pi->NumNgb = n + 1; /* i is in its own list: r = 0 */
+    P[i].NumNgb = n + 1; /* i is in its own list: r = 0 */
     return n > cap;
 }
 
@@ -206,7 +207,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                     nomem = 1;
                     continue;
                 }
-                struct kernel_sums sums;
+                struct neighbour_sums sums;
                 int status = solve_hsml(P, i, par, t, w, &sums);
                 if (status == -2) {
                     nomem = 1;
@@ -215,7 +216,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                 if (status == -1 && i < failed)
                     failed = i;
                 set_density(&P[i], &sums);
-                overflow |= store_gather_list(t, &P[i], i, &w->list);
+                overflow |= store_gather_list(t, P, i, &w->list);
             }
         }
     }
