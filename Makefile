@@ -15,15 +15,21 @@ OPT += -DOMP=2
 PYTHON ?= python3
 export OPT SYSTYPE
 
-.PHONY: all build deps run test solutions clean
+.PHONY: all build deps test-deps run test solutions clean
 
 # Build the extension in place (sph/_sph*.so); a change of OPT forces a full rebuild.
+# On a machine without the build requirements, they are installed first.
 all build:
+	@$(PYTHON) -c "import Cython, numpy, setuptools" 2>/dev/null || $(MAKE) --no-print-directory deps
 	$(PYTHON) setup.py -q build_ext --inplace
 
 # Install what building, plotting and testing need.
 deps:
 	$(PYTHON) -m pip install -q -r requirements.txt
+
+# The same, with the test tools at the versions CI uses (constraints.txt).
+test-deps:
+	$(PYTHON) -m pip install -q -r requirements.txt -c constraints.txt
 
 # Set-up and main job: install, build, run the shock tube, plot t = 0.1 against the
 # exact solution and print the L1 errors.  (Needs the ONE_D_SHOCKTUBE OPT line.)
@@ -34,7 +40,7 @@ run: deps build
 	$(PYTHON) -m sph.compare shocktube/shocktube_10.txt shocktube/solution.txt
 
 # The test suite builds the variants it needs in its own folders (tests/.builds).
-test: deps
+test: test-deps
 	$(PYTHON) -m pytest -q tests
 
 # Regenerate the exact reference solutions.

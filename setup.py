@@ -10,10 +10,14 @@ import glob
 import os
 import sys
 
-import numpy  # noqa: F401  (a build requirement; fails early with a clear error)
-from Cython.Build import cythonize
-from setuptools import Extension, setup
-from setuptools.command.build_ext import build_ext
+try:  # the build requirements: without them, one line naming the fix
+    import numpy  # noqa: F401
+    from Cython.Build import cythonize
+    from setuptools import Extension, setup
+    from setuptools.command.build_ext import build_ext
+except ImportError as err:
+    sys.exit(f"sph build: {err.name} is not installed: run `make deps` "
+             "(pip install -r requirements.txt) first")
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from sph.buildopts import OptError, parse_opt, parse_systype  # noqa: E402

@@ -105,12 +105,18 @@ static int compute_forces(struct run_state *s, struct particle *P, int npart,
     return 0;
 }
 
+/* Every field the step uses, and the particle's energy per mass v^2/2 + P/rho (up to
+ * a factor of u): a velocity of 1e160 is finite, but its square, which the
+ * conservation log sums, is not. */
 static int finite_particle(const struct particle *p)
 {
-    double sum = p->Entropy + p->Density + p->Hsml + p->DtEntropy;
-    for (int d = 0; d < DIM; d++)
+    double sum = p->Entropy + p->Density + p->Hsml + p->DtEntropy + p->Pressure;
+    double v2 = 0.0;
+    for (int d = 0; d < DIM; d++) {
         sum += p->Pos[d] + p->Vel[d] + p->Acc[d];
-    return isfinite(sum);
+        v2 += p->Vel[d] * p->Vel[d];
+    }
+    return isfinite(sum) && isfinite(0.5 * v2 + p->Pressure / p->Density);
 }
 
 static void describe_particle(char *buf, size_t len, const struct particle *p)
@@ -142,12 +148,12 @@ static int check_health(struct run_state *s, const struct particle *P, int npart
     describe_particle(who, sizeof(who), p);
     const char *check, *fix;
     if (s->Step == 0) { /* nothing has been integrated yet: the set-up is at fault */
-        check = !finite_particle(p) ? "a field is NaN or Inf"
+        check = !finite_particle(p) ? "a field or the energy is NaN or Inf"
                 : !(p->Density > 0.0) ? "density > 0" : "entropy > 0";
         fix = "the initial state is not usable: check Gamma, Nngb and the states in the "
               "parameter file";
     } else if (!finite_particle(p)) {
-        check = "a field is NaN or Inf";
+        check = "a field or the energy is NaN or Inf";
         fix = "the step was too long or the viscosity too weak for this flow: lower "
               "CourantFac or raise ArtBulkViscConst";
     } else if (!(p->Density > 0.0)) {

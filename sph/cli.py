@@ -32,6 +32,10 @@ def main(argv=None):
     except OSError as err:
         print(f"sph: error: {err}", file=sys.stderr)
         return 1
+    except MemoryError:
+        print(f"sph: error: not enough memory for the particles of {args.paramfile}: "
+              "lower Ngrid", file=sys.stderr)
+        return 1
     except RunStopped as err:
         print(f"\nsph: run stopped: {err}", file=sys.stderr)
         return 1

@@ -11,32 +11,51 @@ from collections import namedtuple
 
 Key = namedtuple("Key", "name kind option check help default", defaults=(None,))
 
-_positive = (lambda v: v > 0, "must be > 0")
-_nonnegative = (lambda v: v >= 0, "must be >= 0")
+
+def _within(lo, hi, open_lo=False):
+    """(check, rule) for lo <= v <= hi (lo < v with open_lo).  The bounds mark where a
+    value stops being a choice anyone makes and becomes a typo (README, "Parameter
+    files"); values inside them that a run cannot survive are stopped by its checks."""
+    if open_lo:
+        return (lambda v: lo < v <= hi, f"must be in ({lo:g}, {hi:g}]")
+    return (lambda v: lo <= v <= hi, f"must be in [{lo:g}, {hi:g}]")
+
+
 _any = (lambda v: True, "")
+_STATE = _within(1e-12, 1e12)  # densities, pressures, energies: far from overflow in
+                               # any product the run forms of them
 
 KEYS = (
     Key("OutputFileBase", str, None, _any, "base name of the output files"),
+    # the upper bound per dimension is checked in _check_consistency
     Key("Ngrid", int, None, (lambda v: v >= 2, "must be >= 2"),
         "particles per unit length (in the denser state)"),
-    Key("Gamma", float, None, (lambda v: v > 1, "must be > 1"), "adiabatic index"),
-    Key("ArtBulkViscConst", float, None, _nonnegative, "artificial viscosity alpha"),
-    Key("CourantFac", float, None, _positive, "Courant factor of the time step"),
-    Key("BegTime", float, None, _any, "start time"),
-    Key("MaxTime", float, None, _any, "end time"),
-    Key("DtOutput", float, None, _positive, "interval between snapshots"),
+    # 1666 (for 1.666) is accepted: the run stops at step 0 on its overflow check
+    Key("Gamma", float, None, _within(1.0, 1e4, open_lo=True), "adiabatic index"),
+    Key("ArtBulkViscConst", float, None, _within(0.0, 10.0), "artificial viscosity alpha"),
+    # the leapfrog is unstable well below 2; the stress matrix runs 1.0, 1.5 and 2.0
+    Key("CourantFac", float, None, _within(0.0, 2.0, open_lo=True),
+        "Courant factor of the time step"),
+    Key("BegTime", float, None, _within(-1e10, 1e10), "start time"),
+    Key("MaxTime", float, None, _within(-1e10, 1e10), "end time"),
+    Key("DtOutput", float, None, _within(0.0, 1e10, open_lo=True),
+        "interval between snapshots"),
+    # the lower bound (the particle's own weight) and the upper one per dimension are
+    # checked in _check_consistency
     Key("Nngb", float, None, (lambda v: v > 1, "must be > 1"),
         "neighbours within h (a real number)"),
-    Key("MinAlpha", float, "REDUCEVISC", _nonnegative, "lower bound of alpha"),
-    Key("ViscDecayLength", float, "REDUCEVISC", _positive,
+    Key("MinAlpha", float, "REDUCEVISC", _within(0.0, 10.0), "lower bound of alpha"),
+    Key("ViscDecayLength", float, "REDUCEVISC", _within(0.0, 100.0, open_lo=True),
         "alpha decays to MinAlpha over this many h / c"),
-    Key("ArtBulkCondConst", float, "AC", _nonnegative, "artificial conduction strength"),
+    # Price (2008) uses 1; at 100 the run stops on its entropy check (stress matrix)
+    Key("ArtBulkCondConst", float, "AC", _within(0.0, 100.0),
+        "artificial conduction strength"),
     # optional, with the course's values as defaults: other states for stress tests
-    Key("LeftDensity", float, "ONE_D_SHOCKTUBE", _positive, "shock tube left rho", 1.0),
-    Key("LeftPressure", float, "ONE_D_SHOCKTUBE", _positive, "shock tube left P", 1.0),
-    Key("RightDensity", float, "ONE_D_SHOCKTUBE", _positive, "shock tube right rho", 0.25),
-    Key("RightPressure", float, "ONE_D_SHOCKTUBE", _positive, "shock tube right P", 0.1),
-    Key("BlastEnergy", float, "THREE_D_SEDOV", _positive, "Sedov blast energy E", 1.0),
+    Key("LeftDensity", float, "ONE_D_SHOCKTUBE", _STATE, "shock tube left rho", 1.0),
+    Key("LeftPressure", float, "ONE_D_SHOCKTUBE", _STATE, "shock tube left P", 1.0),
+    Key("RightDensity", float, "ONE_D_SHOCKTUBE", _STATE, "shock tube right rho", 0.25),
+    Key("RightPressure", float, "ONE_D_SHOCKTUBE", _STATE, "shock tube right P", 0.1),
+    Key("BlastEnergy", float, "THREE_D_SEDOV", _STATE, "Sedov blast energy E", 1.0),
 )
 KEYS_BY_NAME = {key.name: key for key in KEYS}
 
@@ -130,6 +149,11 @@ def read_params(path, options):
 # Nngb has no solution h (the constraint is already exceeded at h -> 0)
 SELF_NEIGHBOURS = {"ONE_D_SHOCKTUBE": (1, 8.0 / 3.0), "TWO_D_KH": (2, 40.0 / 7.0),
                    "THREE_D_SEDOV": (3, 32.0 / 3.0)}
+# Typos beyond doubt: twenty times the usual Nngb (5, 20, 48), and an Ngrid whose
+# particle count (Ngrid^D, about 1e9) the core's int indices and any one machine's
+# memory could not hold.
+MOST_NEIGHBOURS = {1: 100, 2: 500, 3: 1000}
+MOST_NGRID = {1: 10 ** 8, 2: 32768, 3: 1024}
 MAX_OUTPUTS = 100000
 
 
@@ -143,11 +167,21 @@ def _check_consistency(path, values, where, options):
                          f"asks for {outputs:.3g} snapshots between BegTime and MaxTime "
                          f"(at most {MAX_OUTPUTS}): raise DtOutput")
     for scene, (dim, least) in SELF_NEIGHBOURS.items():
-        if scene in options and values["Nngb"] <= least:
+        if scene not in options:
+            continue
+        if values["Nngb"] <= least:
             raise ParamError(f"{path}, line {where['Nngb']}: Nngb {values['Nngb']:g} is too "
                              f"small in {dim}-D: a particle's own kernel weight already "
                              f"counts as {least:.3g} neighbours; use Nngb > {least:.3g} "
                              f"(typical: {(5, 20, 48)[dim - 1]})")
+        if values["Nngb"] > MOST_NEIGHBOURS[dim]:
+            raise ParamError(f"{path}, line {where['Nngb']}: Nngb {values['Nngb']:g} is more "
+                             f"than {MOST_NEIGHBOURS[dim]}, the most a {dim}-D run here takes "
+                             f"(typical: {(5, 20, 48)[dim - 1]})")
+        if values["Ngrid"] > MOST_NGRID[dim]:
+            raise ParamError(f"{path}, line {where['Ngrid']}: Ngrid {values['Ngrid']} would "
+                             f"make about {values['Ngrid']:.3g}^{dim} particles, more than a "
+                             f"run here can hold: use Ngrid <= {MOST_NGRID[dim]}")
     if "MinAlpha" in values and values["MinAlpha"] > values["ArtBulkViscConst"]:
         raise ParamError(f"{path}, line {where['MinAlpha']}: MinAlpha must not exceed "
                          "ArtBulkViscConst (the largest alpha)")

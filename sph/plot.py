@@ -1,7 +1,7 @@
 """Plots of SPH snapshots, with the exact solution where there is one.
 
     python -m sph.plot SNAPSHOT [SNAPSHOT ...] [--reference REF] [--out PNG]
-                       [--xlim A B] [--labels NAME ...] [--strip] [--nbins N]
+                       [--xlim A B] [--all] [--labels NAME ...] [--strip] [--nbins N]
 
 1-D: rho, v, P, u (and alpha, when present) against x; one marker and colour per
 snapshot, the reference as a black line (u_ref = P / ((Gamma - 1) rho), Gamma from
@@ -12,7 +12,8 @@ several snapshots on one colour scale (e.g. kh, kh2, kh3).
 radial bins as coloured markers (one colour per snapshot), the reference in black.
 
 The default output is the first SNAPSHOT with .txt replaced by .png. ``--xlim``
-limits x (1-D, 2-D) or r (3-D). Imports no compiled code.
+limits x (1-D, 2-D) or r (3-D); in 1-D with a reference the default is the
+reference's range, ``--all`` shows every particle. Imports no compiled code.
 """
 import argparse
 import os
@@ -82,17 +83,26 @@ def _panels(n, per_row, size=(5.0, 4.0)):
     return fig, axes[:n]
 
 
-def plot_1d(snaps, labels, out, reference=None, xlim=None):
-    """snaps: list of (header, columns); reference: columns x v rho P, or None."""
+def plot_1d(snaps, labels, out, reference=None, xlim=None, every_particle=False):
+    """snaps: list of (header, columns); reference: columns x v rho P, or None.
+
+    x spans xlim, else the reference's range (the free ends' particles that fly out
+    beyond the box would squeeze the part to compare), else, or with every_particle,
+    all particles.  Only the particles inside the x range are drawn, so that the
+    y axes scale to them."""
     names = ["rho", "v", "P", "u"]
     if any("alpha" in cols for _, cols in snaps):
         names.append("alpha")
     fig, axes = _panels(len(names), 2 if len(names) == 4 else 3)
     ref = None if reference is None else _with_u(reference, _gamma(snaps[0][0]))
+    if xlim is None and ref is not None and not every_particle:
+        xlim = (float(np.min(ref["x"])), float(np.max(ref["x"])))
     for ax, name in zip(axes, names):
         for k, ((_, cols), label) in enumerate(zip(snaps, labels)):
             if name in cols:
-                ax.plot(cols["x"], cols[name], ms=2, label=label, **_style(k))
+                x = cols["x"]
+                shown = slice(None) if xlim is None else (x >= xlim[0]) & (x <= xlim[1])
+                ax.plot(x[shown], cols[name][shown], ms=2, label=label, **_style(k))
         if ref is not None and name in ref:
             ax.plot(ref["x"], ref[name], "k-", lw=1, label="exact")
         ax.set(xlabel="x", ylabel=name, xlim=xlim)
@@ -205,7 +215,10 @@ def _parser():
     p.add_argument("snapshots", nargs="+", metavar="SNAPSHOT")
     p.add_argument("--reference", metavar="REF", help="exact solution file (1-D, 3-D)")
     p.add_argument("--out", metavar="PNG", help="output image (default SNAPSHOT.png)")
-    p.add_argument("--xlim", nargs=2, type=float, metavar=("A", "B"))
+    p.add_argument("--xlim", nargs=2, type=float, metavar=("A", "B"),
+                   help="x (1-D, 2-D) or r (3-D) range; 1-D default: the reference's")
+    p.add_argument("--all", action="store_true", dest="every_particle",
+                   help="1-D: show every particle, not only the reference's range")
     p.add_argument("--labels", nargs="+", metavar="NAME", help="legend names")
     p.add_argument("--strip", action="store_true", help="2-D: row of density maps")
     p.add_argument("--nbins", type=int, default=50, help="3-D: radial bins (50)")
@@ -238,7 +251,7 @@ def _plot(args):
     out = args.out or default_output(args.snapshots[0])
     if dim == 1:
         ref = _load_reference(args.reference, "x")
-        return plot_1d(snaps, labels, out, ref, args.xlim)
+        return plot_1d(snaps, labels, out, ref, args.xlim, args.every_particle)
     if dim == 3:
         if args.nbins < 1:
             raise PlotError("--nbins needs a positive number")

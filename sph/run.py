@@ -176,11 +176,18 @@ def read_restart(snapshot, sph, params):
 
 
 def conserved(particles, gamma):
-    """Total mass, momentum (vector) and energy sum m (v^2/2 + u)."""
+    """Total mass, momentum (vector) and energy sum m (v^2/2 + u).  The core's health
+    check has made every particle's energy finite, but a sum over many particles of a
+    run that is blowing up can still overflow: that stops the run in sph's words."""
     m, v = particles["Mass"], particles["Vel"]
-    u = particles["Entropy"] * particles["Density"] ** (gamma - 1.0) / (gamma - 1.0)
-    energy = np.sum(m * (0.5 * np.sum(v * v, axis=1) + u))
-    return np.sum(m), np.sum(m[:, None] * v, axis=0), energy
+    with np.errstate(over="ignore", invalid="ignore"):
+        u = particles["Entropy"] * particles["Density"] ** (gamma - 1.0) / (gamma - 1.0)
+        energy = np.sum(m * (0.5 * np.sum(v * v, axis=1) + u))
+        momentum = np.sum(m[:, None] * v, axis=0)
+    if not (np.isfinite(energy) and np.all(np.isfinite(momentum))):
+        raise RuntimeError("the total energy or momentum overflows: the run has blown up. "
+                           "Likely fix: lower CourantFac or raise ArtBulkViscConst")
+    return np.sum(m), momentum, energy
 
 
 class ConservationLog:
@@ -317,7 +324,7 @@ def run(param_path, restart=None, stream=sys.stdout):
         raise
     except RuntimeError as err:  # RunError from the core
         crash = write_crash(particles, base, sim, start_time, sph, params, dim, err)
-        raise RunStopped(f"{err}\nThe state at the stop is in {crash}.") from None
+        raise RunStopped(f"{err}\nsph: the state at the stop is in {crash}.") from None
     return done
 
 
@@ -334,7 +341,11 @@ def write_output(particles, k, t_out, sim, sph, params, dim):
     """Snapshot k and its restart file; `sph` is the compiled core."""
     path = f"{params['OutputFileBase']}_{k}.txt"
     p = in_id_order(particles)  # once, for both files
-    names, data = snapshot_columns(p, params["Gamma"], dim)
+    with np.errstate(over="ignore", invalid="ignore"):
+        names, data = snapshot_columns(p, params["Gamma"], dim)
+    if not np.all(np.isfinite(data)):  # rho^gamma of a state the health check passed
+        raise RuntimeError(f"snapshot {path} would hold values that overflow (P = A rho^gamma "
+                           "or v_r): check Gamma and the states in the parameter file")
     write_restart(restart_path(path), p, k, sim, sph.OPTIONS)
     write_snapshot(path, names, data, t_out, sim.step, sph.OPTIONS, params,
                    format_table=sph.format_table)

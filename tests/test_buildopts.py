@@ -171,6 +171,42 @@ def test_setup_stops_on_bad_opt(tmp_path, env, words):
     assert seconds < 30  # interpreter + setuptools start-up only (~1 s), however slow
 
 
+def test_setup_without_build_requirements_says_make_deps(tmp_path):
+    """Issue 14: a fresh machine without Cython or numpy gets one line naming `make
+    deps`, not a ModuleNotFoundError traceback (an interpreter in a new virtual
+    environment without packages stands in for it; `make` itself installs them first
+    when the import check fails)."""
+    bare = tmp_path / "bare"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True,
+                   timeout=120)
+    python = str(bare / "bin" / "python")
+    result = subprocess.run([python, "setup.py", "build_ext", "--inplace"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    assert lines[0].startswith("sph build: ") and "make deps" in lines[0], lines[0]
+    assert "is not installed" in lines[0]
+
+
+def test_make_installs_build_requirements_when_missing(tmp_path):
+    """`make` (the slides' step) runs `make deps` first when the build requirements do
+    not import.  `make -n` prints the commands instead of running them, except the
+    check, whose line calls $(MAKE): so with a bare interpreter the pip install of
+    `make deps` appears, with this one (which has them) it does not."""
+    bare = tmp_path / "bare"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True,
+                   timeout=120)
+
+    def dry_run(python):
+        return subprocess.run(["make", "-n", "build", f"PYTHON={python}"], cwd=ROOT,
+                              capture_output=True, text=True, timeout=120).stdout
+
+    install = "-m pip install -q -r requirements.txt"
+    assert install in dry_run(bare / "bin" / "python")
+    assert install not in dry_run(sys.executable)
+
+
 # ---- the built module and the outputs record the options ----
 
 VISC_BUILD = "-DONE_D_SHOCKTUBE -DREDUCEVISC -DOMP=2"

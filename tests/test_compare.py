@@ -193,6 +193,28 @@ def test_plot_1d(tmp_path, ref1):
     assert _png_ok(tmp_path / "shocktube_10.png")  # default name from the first file
 
 
+def test_plot_1d_shows_the_reference_range(tmp_path, ref1, monkeypatch):
+    """Issue 14: particles that fly out of the free ends (here to x = -0.74 and 0.59)
+    do not widen the 1-D plot: by default x spans the reference, and only particles
+    inside it are drawn (so the y axes scale to them); --all shows every particle."""
+    a = _snap_1d(tmp_path / "shocktube_10.txt", ref1)
+    header, cols = read_snapshot(a)
+    cols = dict(cols, x=np.concatenate([cols["x"], [-0.74, 0.59]]),
+                **{c: np.concatenate([cols[c], [0.01, 0.01]]) for c in cols if c != "x"})
+    figures = []
+    monkeypatch.setattr(plot, "_save", lambda fig, out: figures.append(fig) or out)
+    ref = read_snapshot(ref1)[1]
+    plot.plot_1d([(header, cols)], ["std"], "unused.png", ref)
+    plot.plot_1d([(header, cols)], ["std"], "unused.png", ref, every_particle=True)
+    default, every = (fig.axes[0] for fig in figures)
+    assert default.get_xlim() == (ref["x"].min(), ref["x"].max())
+    drawn = default.lines[0].get_xdata()
+    assert drawn.min() >= ref["x"].min() and drawn.max() <= ref["x"].max()
+    assert default.get_ylim()[0] > 0.05  # the two outliers' rho = 0.01 are not drawn
+    assert every.get_xlim()[0] < -0.74 and every.get_xlim()[1] > 0.59
+    assert len(every.lines[0].get_xdata()) == len(cols["x"])
+
+
 def test_plot_2d(tmp_path):
     snaps = [_snap_2d(tmp_path / f"{name}_1.txt") for name in ("kh", "kh2", "kh3")]
     assert plot.main([snaps[0]]) == 0

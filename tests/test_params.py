@@ -131,6 +131,56 @@ def test_out_of_range(tmp_path, key, value):
     names_line(error(path), path, list(SHOCKTUBE).index(key) + 1, key)
 
 
+# Issue 14: where a value stops being a choice and becomes a typo.  Each bound is
+# accepted, the value just beyond it refused naming the key and the range; the
+# stress matrix's deliberate cases (CourantFac 2, Gamma 1666, ArtBulkCondConst 100)
+# stay accepted, so that they still reach the run's own checks.
+RANGES = [  # key, options, largest accepted, refused, phrase of the range
+    ("Gamma", PLAIN, 1e4, 1.666666666666667e300, "(1, 10000]"),
+    ("Gamma", PLAIN, 1666.666666666667, 1e5, "(1, 10000]"),
+    ("ArtBulkViscConst", PLAIN, 10.0, 1e300, "[0, 10]"),
+    ("CourantFac", PLAIN, 2.0, 1e3, "(0, 2]"),
+    ("DtOutput", PLAIN, 0.1, 1e11, "(0, 1e+10]"),
+    ("BegTime", PLAIN, -1e10, -1e300, "[-1e+10, 1e+10]"),
+    ("LeftDensity", PLAIN, 1e12, 1e300, "[1e-12, 1e+12]"),
+    ("RightPressure", PLAIN, 1e-12, 1e-300, "[1e-12, 1e+12]"),
+    ("MinAlpha", VISC, 1.0, -0.1, "[0, 10]"),
+    ("ViscDecayLength", VISC, 100.0, 1e3, "(0, 100]"),
+    ("ArtBulkCondConst", VISC_AC, 100.0, 1e3, "[0, 100]"),
+]
+
+
+@pytest.mark.parametrize("key,options,accepted,refused,phrase", RANGES)
+def test_ranges(tmp_path, key, options, accepted, refused, phrase):
+    extra = {**(VISC_KEYS if "REDUCEVISC" in options else {}),
+             **(AC_KEYS if "AC" in options else {})}
+    if key == "BegTime":  # BegTime -1e10 to 0.1 with outputs every 0.01 are too many
+        extra["DtOutput"] = 1e9
+    ok = write_lines(tmp_path, shocktube_lines(**{**extra, key: accepted}), "ok.param")
+    assert read_params(ok, options)[key] == accepted
+    lines = shocktube_lines(**{**extra, key: refused})
+    bad = write_lines(tmp_path, lines, "bad.param")
+    message = error(bad, options)
+    line = next(k for k, text in enumerate(lines, 1) if text.startswith(key + " "))
+    names_line(message, bad, line, key)
+    assert phrase in message, message
+
+
+@pytest.mark.parametrize("options,ngrid,nngb,phrase", [
+    (PLAIN, 400, 101, "more than 100"), (PLAIN, 10 ** 8 + 1, 5, "Ngrid <= 100000000"),
+    ({"TWO_D_KH"}, 128, 501, "more than 500"), ({"TWO_D_KH"}, 32770, 20, "Ngrid <= 32768"),
+    ({"THREE_D_SEDOV"}, 32, 1001, "more than 1000"),
+    ({"THREE_D_SEDOV"}, 1026, 48, "Ngrid <= 1024")])
+def test_neighbour_and_particle_counts_per_dimension(tmp_path, options, ngrid, nngb, phrase):
+    path = write_lines(tmp_path, shocktube_lines(
+        Ngrid=ngrid, Nngb=nngb, **({} if "ONE_D_SHOCKTUBE" in options else
+                                   dict(LeftDensity=None, LeftPressure=None,
+                                        RightDensity=None, RightPressure=None))))
+    key = "Nngb" if nngb > 50 else "Ngrid"
+    names_line(error(path, options), path, list(SHOCKTUBE).index(key) + 1, key)
+    assert phrase in error(path, options)
+
+
 @pytest.mark.parametrize("beg,end", [(0.1, 0.1), (0.2, 0.1)])
 def test_maxtime_after_begtime(tmp_path, beg, end):
     path = write_lines(tmp_path, shocktube_lines(BegTime=beg, MaxTime=end))

@@ -527,7 +527,7 @@ def scratch():
     shutil.rmtree(folder, ignore_errors=True)
 
 
-@settings(max_examples=PROPERTY_EXAMPLES, deadline=None, database=None,
+@settings(max_examples=PROPERTY_EXAMPLES, deadline=None, database=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(case=parameter_file(), name=st.sampled_from(["run.param", "my run.param",
                                                      "shocktube.param", "ä.param"]))
@@ -608,14 +608,22 @@ def cli_file(draw):
     return "\n".join(lines) + "\n"
 
 
+def assert_only_sph_lines(result, text=""):
+    """Every line on stderr is one of sph's own ("sph: ..."): no traceback, and no raw
+    Python or numpy warning (issue 14)."""
+    foreign = [line for line in result.stderr.splitlines()
+               if line.strip() and not line.startswith("sph: ")]
+    assert not foreign, text + "\n" + result.stderr
+
+
 def check_cli(build_, folder, text):
-    """Run `text` as shocktube.param: exit 0, 1 or 2, no traceback, an error line that
-    says what stopped it, and every snapshot written physical."""
+    """Run `text` as shocktube.param: exit 0, 1 or 2, only sph's lines on stderr, an
+    error line that says what stopped it, and every snapshot written physical."""
     with open(os.path.join(folder, "shocktube.param"), "w") as f:
         f.write(text)
     result = _run_limited(build_, "shocktube.param", folder, timeout=120)
     assert result.returncode in (0, 1, 2), (text, result.returncode, result.stderr)
-    assert "Traceback" not in result.stderr, text + "\n" + result.stderr
+    assert_only_sph_lines(result, text)
     if result.returncode != 0:
         assert result.stderr.lstrip().startswith(("sph: error:", "sph: run stopped:")), \
             text + "\n" + result.stderr
@@ -624,13 +632,18 @@ def check_cli(build_, folder, text):
     return result
 
 
-# Files an undirected run of this generator (150 examples, random seeds) found to end
-# in a traceback; kept as fixed cases.  The Gamma case: A = (gamma-1) u / rho^(gamma-1)
-# overflows at t = 0 and the health check's RunError escapes from sph.Run() in run.py.
+# Files this generator found to end in a traceback or a raw warning; kept as fixed
+# cases whatever the generator's version.  The Gamma cases: A = (gamma-1) u /
+# rho^(gamma-1) overflows at t = 0 and the health check's RunError escaped from
+# sph.Run() in run.py (1e300 is now refused by the reader, 1666 stops at step 0).
+# ArtBulkViscConst 1e300 (hypothesis 6.173's derandomized run, issue 14): velocities
+# of 1e160 passed the health check, numpy warned of an overflow in the energy sum,
+# then the h iteration failed; now the reader refuses it.
 FOUND = {
     "Nngb2.5": dict(CLI_BASE, Nngb=2.5),
     "Gamma1e300": dict(CLI_BASE, Gamma=1.666666666666667e300),
     "Gamma1666": dict(CLI_BASE, Gamma=1666.666666666667),
+    "ArtBulkViscConst1e300": dict(CLI_BASE, ArtBulkViscConst=1e300, RightPressure=0.05),
 }
 
 
@@ -638,6 +651,49 @@ FOUND = {
 def test_cli_found_cases(build, tmp_path, values):
     text = "".join(f"{k} {v}\n" for k, v in values.items())
     check_cli(build(PLAIN), str(tmp_path), text)
+
+
+EXTREME_SCALES = (0.0, -1.0, 1e-300, 1e300, 1e-3, 1e3)  # the generator's far draws
+# Physical runs that only take long: 2000 snapshots (a minute and a half of file
+# writing), or a right state 1000 times denser than the left (25000 particles, 23 s;
+# the other way round, 12500 particles beside a left state with c = 40: over 30 s).
+LONG_BUT_LEGITIMATE = {("MaxTime", 1e3), ("DtOutput", 1e-3), ("LeftDensity", 1e-3),
+                       ("RightDensity", 1e3)}
+
+
+def test_extreme_values_give_only_sph_lines(build, tmp_path):
+    """Each number of the generator's base file times each of its extreme factors (the
+    case of issue 14 among them): whether the reader refuses it, the run completes or
+    the run stops, stderr holds sph's own lines only and every snapshot is physical.
+    Two runs at a time (the machine's two cores); 69 short runs."""
+    from concurrent.futures import ThreadPoolExecutor
+    cases = []
+    for key, value in CLI_BASE.items():
+        if key == "OutputFileBase":
+            continue
+        for factor in EXTREME_SCALES:
+            if (key, factor) in LONG_BUT_LEGITIMATE:
+                continue
+            number = value * factor
+            changed = int(number) if key == "Ngrid" else number
+            if key == "Ngrid" and factor > 10:
+                changed = 10 * value  # as the generator caps it: runs stay short
+            cases.append(dict(CLI_BASE, **{key: changed}))
+    cases.append(FOUND["ArtBulkViscConst1e300"])
+    variant = build(PLAIN)  # compiled here, not in the threads
+
+    def one(k):
+        folder = str(tmp_path / f"case{k}")
+        os.makedirs(folder)
+        text = "".join(f"{name} {v!r}\n" if isinstance(v, float) else f"{name} {v}\n"
+                       for name, v in cases[k].items())
+        return check_cli(variant, folder, text).returncode
+
+    with ThreadPoolExecutor(2) as pool:
+        codes = list(pool.map(one, range(len(cases))))
+    print(f"\nextreme values: {len(codes)} runs, exit status counts "
+          f"{ {c: codes.count(c) for c in sorted(set(codes))} }")
+    assert len(codes) == len(cases)
 
 
 @settings(max_examples=CLI_EXAMPLES, deadline=None, derandomize=True, database=None,
