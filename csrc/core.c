@@ -23,6 +23,9 @@ const char *build_options(void)
 #ifdef AC
         " AC"
 #endif
+#ifdef INDIVIDUAL_TIMESTEPS
+        " INDIVIDUAL_TIMESTEPS"
+#endif
 #ifdef _OPENMP
         " SYSTYPE=with_omp OMP=" STR(OMP)
 #else
@@ -70,6 +73,9 @@ int set_param(struct params *par, const char *name, double value)
 #ifdef AC
     PARAM(ArtBulkCondConst)
 #endif
+#ifdef INDIVIDUAL_TIMESTEPS
+    PARAM(DtOutput)
+#endif
 #undef PARAM
     return 0;
 }
@@ -78,10 +84,12 @@ int set_param(struct params *par, const char *name, double value)
 struct field {
     const char *name;
     size_t offset;
-    int length; /* doubles, or 1 for the 8-byte integer ID */
+    int length;  /* 8-byte values */
+    int integer; /* long long, not double */
 };
 
-#define FIELD(name, n) {#name, offsetof(struct particle, name), n}
+#define FIELD(name, n) {#name, offsetof(struct particle, name), n, 0}
+#define INTEGER_FIELD(name) {#name, offsetof(struct particle, name), 1, 1}
 static const struct field fields[] = {
     FIELD(Pos, DIM),        FIELD(Vel, DIM),        FIELD(VelPred, DIM),
     FIELD(Acc, DIM),        FIELD(Mass, 1),         FIELD(Hsml, 1),
@@ -92,14 +100,19 @@ static const struct field fields[] = {
 #ifdef REDUCEVISC
     FIELD(Alpha, 1),        FIELD(AlphaPred, 1),    FIELD(DtAlpha, 1),
 #endif
-    FIELD(ID, 1),
+#ifdef INDIVIDUAL_TIMESTEPS
+    INTEGER_FIELD(TimeBin), INTEGER_FIELD(TiBegin),
+#endif
+    INTEGER_FIELD(ID),
 };
 #undef FIELD
+#undef INTEGER_FIELD
 
 int particle_field_count(void) { return (int)(sizeof(fields) / sizeof(fields[0])); }
 const char *particle_field_name(int k) { return fields[k].name; }
 size_t particle_field_offset(int k) { return fields[k].offset; }
 int particle_field_length(int k) { return fields[k].length; }
+int particle_field_integer(int k) { return fields[k].integer; }
 size_t particle_size(void) { return sizeof(struct particle); }
 
 /* -DOMP=N is the default thread count; OMP_NUM_THREADS overrides it at run time. */

@@ -143,11 +143,27 @@ static void set_density(struct particle *pi, const struct neighbour_sums *s)
     pi->CurlVel = dnorm * s->curl / rho;
 }
 
+#ifdef INDIVIDUAL_TIMESTEPS
+/* Count particle i's neighbours inside h, i itself included (the list's r2 holds
+ * distances r here, see neighbour_distances).  No gather list is kept: with individual
+ * steps the force pass walks the tree, as the lists of the sleeping particles are not
+ * current. */
+static int keep_neighbours(struct tree *t, struct particle *P, int i,
+                           const struct ngb_list *list)
+{
+    (void)t;
+    int n = 0;
+    for (int k = 0; k < list->n; k++)
+        n += list->r2[k] < P[i].Hsml;
+    P[i].NumNgb = n;
+    return 0;
+}
+#else
 /* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
  * count its neighbours, i itself included (the list's r2 holds distances r here, see
  * neighbour_distances); returns 1 if the list does not fit. */
-static int store_gather_list(struct tree *t, struct particle *P, int i,
-                             const struct ngb_list *list)
+static int keep_neighbours(struct tree *t, struct particle *P, int i,
+                           const struct ngb_list *list)
 {
     int n = 0, cap = t->gather_cap, *g = &t->gather[(size_t)i * cap];
     double h = P[i].Hsml;
@@ -163,6 +179,7 @@ static int store_gather_list(struct tree *t, struct particle *P, int i,
     P[i].NumNgb = n + 1; /* i is in its own list: r = 0 */
     return n > cap;
 }
+#endif
 
 static void pack_density_input(struct density_input *in, const struct particle *p)
 {
@@ -173,12 +190,45 @@ static void pack_density_input(struct density_input *in, const struct particle *
     in->Mass = p->Mass;
 }
 
+/* Room for the gather lists of the global step's force pass (none with individual
+ * steps); returns 0, or -1 when out of memory. */
+static int reserve_gather_lists(struct tree *t, const struct params *par)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    (void)t;
+    (void)par;
+    return 0;
+#else
+    return ngb_reserve_gather(t, t->gather_cap ? t->gather_cap : (int)(2.0 * par->Nngb) + 16);
+#endif
+}
+
+/* After the density pass: the transposed gather lists for the force pass, or, when a
+ * list overflowed, room for longer ones next step (the force pass then walks the
+ * tree); returns 0, or -1 when out of memory.  Nothing with individual steps. */
+static int prepare_force_lists(struct tree *t, int overflow)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    (void)overflow;
+    t->gather_ok = 0;
+    return 0;
+#else
+    t->gather_ok = !overflow;
+    if (!overflow)
+        return ngb_transpose(t);
+    int most = 0;
+    for (int i = 0; i < t->npart; i++)
+        most = MAX(most, t->ngather[i]);
+    return ngb_reserve_gather(t, most + most / 4 + 8);
+#endif
+}
+
 int compute_density(struct particle *P, int npart, const struct params *par,
                     struct tree *t, struct run_error *err)
 {
     int failed = npart; /* lowest index of a particle whose h did not converge */
     int nomem = 0, overflow = 0;
-    if (ngb_reserve_gather(t, t->gather_cap ? t->gather_cap : (int)(2.0 * par->Nngb) + 16)) {
+    if (reserve_gather_lists(t, par)) {
         err->code = RUN_NO_MEMORY;
         snprintf(err->msg, ERRMSG_LEN, "out of memory for the neighbour lists");
         return -1;
@@ -195,19 +245,25 @@ int compute_density(struct particle *P, int npart, const struct params *par,
         for (int g = 0; g < t->ngroups; g++) {
             const struct node *group = &t->nodes[t->groups[g]];
             int first = group->start, end = group->start + group->count;
-            double radius = 0.0;
+            if (!group_has_active(t, group))
+                continue;
+            double radius = 0.0, centre[DIM], half[DIM], hmax;
             for (int i = first; i < end; i++)
-                radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
-            if (ngb_collect(t, group->centre, group->half, radius, 0, &w->group)) {
+                if (is_active(t, i))
+                    radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
+            active_bounds(t, group, centre, half, &hmax);
+            if (ngb_collect(t, centre, half, radius, 0, &w->group)) {
                 nomem = 1;
                 continue;
             }
             for (int i = first; i < end; i++) {
+                if (!is_active(t, i))
+                    continue;
                 if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, 0, &w->list)) {
                     nomem = 1;
                     continue;
                 }
-                struct neighbour_sums sums;
+                struct neighbour_sums sums = {0};
                 int status = solve_hsml(P, i, par, t, w, &sums);
                 if (status == -2) {
                     nomem = 1;
@@ -216,20 +272,12 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                 if (status == -1 && i < failed)
                     failed = i;
                 set_density(&P[i], &sums);
-                overflow |= store_gather_list(t, P, i, &w->list);
+                overflow |= keep_neighbours(t, P, i, &w->list);
             }
         }
     }
-    t->gather_ok = !overflow && !nomem;
     tree_update_hmax(t, P); /* the converged h, for the transpose and the force walk */
-    if (overflow) { /* walk the tree in the force pass; make room for the next step */
-        int most = 0;
-        for (int i = 0; i < npart; i++)
-            most = MAX(most, t->ngather[i]);
-        nomem |= ngb_reserve_gather(t, most + most / 4 + 8);
-    } else if (!nomem && ngb_transpose(t))
-        nomem = 1;
-    if (nomem) {
+    if (nomem || prepare_force_lists(t, overflow)) {
         err->code = RUN_NO_MEMORY;
         snprintf(err->msg, ERRMSG_LEN, "out of memory in the neighbour search");
         return -1;
@@ -250,16 +298,22 @@ int compute_density(struct particle *P, int npart, const struct params *par,
 
 /* Pressure, sound speed and Balsara switch from the predicted entropy:
  * P = A rho^gamma, c = sqrt(gamma P / rho), F = |div v|/(|div v| + |curl v| + 1e-4 c/h). */
-void compute_eos(struct particle *P, int npart, const struct params *par)
+void eos_particle(struct particle *p, double gamma)
+{
+    p->Pressure = p->EntropyPred * pow(p->Density, gamma);
+    p->SoundSpeed = sqrt(gamma * p->Pressure / p->Density);
+    double adiv = fabs(p->DivVel);
+    p->Balsara = adiv / (adiv + p->CurlVel + 1e-4 * p->SoundSpeed / p->Hsml);
+}
+
+/* The equation of state of the particles whose density was just computed. */
+void compute_eos(struct particle *P, int npart, const struct params *par,
+                 const struct tree *t)
 {
     double gamma = par->Gamma;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart, gamma) \
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart, gamma, t) \
     schedule(static)
-    for (int i = 0; i < npart; i++) {
-        struct particle *p = &P[i];
-        p->Pressure = p->EntropyPred * pow(p->Density, gamma);
-        p->SoundSpeed = sqrt(gamma * p->Pressure / p->Density);
-        double adiv = fabs(p->DivVel);
-        p->Balsara = adiv / (adiv + p->CurlVel + 1e-4 * p->SoundSpeed / p->Hsml);
-    }
+    for (int i = 0; i < npart; i++)
+        if (is_active(t, i))
+            eos_particle(&P[i], gamma);
 }

@@ -167,6 +167,9 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 #ifdef AC
     in->Pressure = p->Pressure;
 #endif
+#ifdef INDIVIDUAL_TIMESTEPS
+    in->TimeBin = p->TimeBin;
+#endif
 }
 
 static void start_sums(struct pair_sums *s, const struct hydro_input *pi)
@@ -285,17 +288,24 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
 #pragma omp for schedule(dynamic, 2)
             for (int g = 0; g < t->ngroups; g++) {
                 const struct node *group = &t->nodes[t->groups[g]];
-                if (ngb_collect(t, group->centre, group->half, group->hmax, 1, &w->group)) {
+                if (!group_has_active(t, group))
+                    continue;
+                double centre[DIM], half[DIM], hmax;
+                active_bounds(t, group, centre, half, &hmax);
+                if (ngb_collect(t, centre, half, hmax, 1, &w->group)) {
                     nomem = 1;
                     continue;
                 }
                 for (int i = group->start; i < group->start + group->count; i++) {
+                    if (!is_active(t, i))
+                        continue;
                     if (ngb_select(t, &w->group, P[i].Pos, P[i].Hsml, 1, &w->list)) {
                         nomem = 1;
                         break;
                     }
                     drop_self(&w->list, i);
                     force_on(&P[i], in, i, w->list.idx, w->list.n, NULL, 0, par);
+                    limit_neighbours(t, P, i, w->list.idx, w->list.n, par);
                 }
             }
         }

@@ -4,7 +4,8 @@
  * The OPT flags of the Makefile arrive here as preprocessor macros.  Exactly one scene
  * flag chooses the dimension; PERIODIC=L makes the box periodic with side L (the
  * Kelvin-Helmholtz scene is periodic in a unit box by itself).  Options that are off
- * cost nothing: REDUCEVISC adds the alpha fields only when it is on.
+ * cost nothing: REDUCEVISC adds the alpha fields only when it is on, and
+ * INDIVIDUAL_TIMESTEPS the time bins.
  */
 #ifndef SPH_H
 #define SPH_H
@@ -42,8 +43,27 @@
 #endif
 #endif
 
+#ifdef INDIVIDUAL_TIMESTEPS
+/* Individual time steps (issue 15): a particle in time bin b steps dt_max / 2^b, dt_max
+ * being DtOutput, the interval between two outputs.  Within an interval time counts in
+ * integer ticks, TIMEBASE of them, as SWIFT's timeline.h and GADGET-2's Ti_Current do:
+ * a step of bin b is 2^(TIMEBIN_MAX - b) ticks and begins at a multiple of them, so
+ * steps meet exactly and every output is a tick where every step ends.  Ticks stay
+ * below 2^53, exact in a double. */
+#define TIMEBIN_MAX 52
+#define TIMEBASE (1LL << TIMEBIN_MAX)
+/* No step more than 2^TIMEBIN_LIMIT times a neighbour's (Saitoh & Makino 2009).  Not
+ * an OPT flag: tests/test_timesteps.py builds with CFLAGS=-DTIMEBIN_LIMIT=60, which
+ * switches the limiter and the wake-ups off, to show what they are for. */
+#ifndef TIMEBIN_LIMIT
+#define TIMEBIN_LIMIT 2
+#endif
+
+static inline long long bin_ticks(long long bin) { return 1LL << (TIMEBIN_MAX - bin); }
+#endif
+
 /* One particle.  All fields are 8 bytes so that numpy can mirror the struct; the
- * field table in core.c tells Python the names and offsets. */
+ * field table in core.c tells Python the names, offsets and types. */
 struct particle {
     double Pos[DIM];
     double Vel[DIM];     /* at the synchronised (kick) time */
@@ -68,6 +88,10 @@ struct particle {
     double AlphaPred;
     double DtAlpha;
 #endif
+#ifdef INDIVIDUAL_TIMESTEPS
+    long long TimeBin; /* the step is DtOutput / 2^TimeBin */
+    long long TiBegin; /* tick at which the step began */
+#endif
     long long ID;
 };
 
@@ -83,6 +107,9 @@ struct params {
 #endif
 #ifdef AC
     double ArtBulkCondConst;
+#endif
+#ifdef INDIVIDUAL_TIMESTEPS
+    double DtOutput; /* dt_max, the step of bin 0 */
 #endif
 };
 
@@ -169,6 +196,9 @@ struct hydro_input {
 #ifdef AC
     double Pressure;
 #endif
+#ifdef INDIVIDUAL_TIMESTEPS
+    long long TimeBin;
+#endif
 };
 
 /* A thread's buffers, kept between steps so that no step allocates. */
@@ -225,11 +255,48 @@ struct tree {
     int scatter_cap;
     struct density_input *density; /* scratch: the density loop's input */
     struct hydro_input *hydro;     /* scratch: the force loop's input */
+#ifdef INDIVIDUAL_TIMESTEPS
+    unsigned char *active; /* particles whose step ends now: density and force for them */
+    int *wake_bin; /* the least bin the limiter allows each particle's next step: a
+                      maximum that the force pass raises from both sides of a pair
+                      (timestep.c); in tree order, beside `active` */
+#endif
 };
+
+/* Whether particle i (in tree order) gets density and force now: always with the
+ * global step. */
+static inline int is_active(const struct tree *t, int i)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return t->active[i];
+#else
+    (void)t;
+    (void)i;
+    return 1;
+#endif
+}
+
+/* Whether any particle of a group is active. */
+static inline int group_has_active(const struct tree *t, const struct node *group)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    for (int i = group->start; i < group->start + group->count; i++)
+        if (t->active[i])
+            return 1;
+    return 0;
+#else
+    (void)t;
+    (void)group;
+    return 1;
+#endif
+}
 
 int tree_alloc(struct tree *t, int npart);
 void tree_free(struct tree *t);
 int tree_build(struct tree *t, struct particle *P, int npart);
+void active_bounds(const struct tree *t, const struct node *group, double centre[DIM],
+                   double half[DIM], double *hmax);
+void tree_refit(struct tree *t, const struct particle *P);
 void tree_update_hmax(struct tree *t, const struct particle *P);
 struct ngb_work *ngb_thread_work(const struct tree *t);
 int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
@@ -245,14 +312,29 @@ int ngb_transpose(struct tree *t);
 struct run_error;
 int compute_density(struct particle *P, int npart, const struct params *par,
                     struct tree *t, struct run_error *err);
-void compute_eos(struct particle *P, int npart, const struct params *par);
+void compute_eos(struct particle *P, int npart, const struct params *par,
+                 const struct tree *t);
+void eos_particle(struct particle *p, double gamma);
 
 /* ---- hydro.c ---- */
 int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                          const struct tree *t);
 
 /* ---- timestep.c ---- */
+double particle_timestep(const struct particle *p, const struct params *par);
+#ifdef INDIVIDUAL_TIMESTEPS
+long long timestep_bin(double dt, const struct params *par);
+void limit_neighbours(const struct tree *t, const struct particle *P, int i,
+                      const int *ngb, int n, const struct params *par);
+#else
 double global_timestep(const struct particle *P, int npart, const struct params *par);
+/* The global step needs no limiter. */
+static inline void limit_neighbours(const struct tree *t, const struct particle *P, int i,
+                                    const int *ngb, int n, const struct params *par)
+{
+    (void)t, (void)P, (void)i, (void)ngb, (void)n, (void)par;
+}
+#endif
 
 /* ---- integrate.c: kick-drift-kick leapfrog between outputs ---- */
 #define ERRMSG_LEN 2048
@@ -272,9 +354,20 @@ enum run_error_code {
 
 struct run_state {
     double Time;
-    double Dt;    /* time step the last force computation allows */
+    double Dt;    /* time step the last force computation allows (individual steps:
+                     the shortest) */
     double DtMin; /* a step below this is a collapse: the run stops */
     long long Step;
+    long long Updates; /* particle updates (density and force) so far */
+#ifdef INDIVIDUAL_TIMESTEPS
+    double SegmentStart, SegmentLength; /* the output interval: ticks 0 .. TIMEBASE */
+    double Tick;                        /* SegmentLength / TIMEBASE */
+    long long TiCurrent;
+    long long UpdatesSinceBuild;  /* since the tree was last built */
+    int NActive;                  /* particles updated in the last step */
+    long long Woken;              /* particles the limiter woke, since the start */
+    int MinBin, MaxBin;           /* the spread of the time bins */
+#endif
     struct tree tree;
     struct run_error err;
 };
@@ -285,10 +378,12 @@ enum initial_entropy { ENTROPY_GIVEN = 0, ENTROPY_FROM_U = 1, ENTROPY_FROM_P = 2
 int run_init(struct run_state *s, struct particle *P, int npart, const struct params *par,
              double time, int initial_entropy);
 int run_resume(struct run_state *s, struct particle *P, int npart, double time,
-               long long step, double dt);
+               long long step, double dt, long long updates);
 int run_evolve(struct run_state *s, struct particle *P, int npart,
                const struct params *par, double t_end, double max_seconds);
 void run_free(struct run_state *s);
+void run_time_bins(const struct run_state *s, int *nactive, int *min_bin, int *max_bin,
+                   long long *woken);
 
 /* ---- output.c: snapshot rows as text ---- */
 #define ROW_VALUE_WIDTH 25 /* "%.17g" of a double: at most 24 characters, and one more */
@@ -305,6 +400,7 @@ int particle_field_count(void);
 const char *particle_field_name(int k);
 size_t particle_field_offset(int k);
 int particle_field_length(int k);
+int particle_field_integer(int k);
 size_t particle_size(void);
 void set_default_threads(void);
 int get_max_threads(void);

@@ -1,4 +1,5 @@
-/* timestep.c -- the global Courant time step.
+/* timestep.c -- the Courant time step, and with INDIVIDUAL_TIMESTEPS the time bins and
+ * the time-step limiter.
  *
  *   dt_i = CourantFac h_i / max_j (c_i + c_j - 3 min(0, w_ij))     (Monaghan 1997)
  *
@@ -13,7 +14,7 @@
 
 #include "sph.h"
 
-static inline double particle_timestep(const struct particle *p, const struct params *par)
+double particle_timestep(const struct particle *p, const struct params *par)
 {
     double dt = par->CourantFac * p->Hsml / p->MaxSignalVel;
 #ifdef AC
@@ -23,6 +24,52 @@ static inline double particle_timestep(const struct particle *p, const struct pa
     return dt;
 }
 
+#ifdef INDIVIDUAL_TIMESTEPS
+/* The bin of a step dt: the smallest b >= 0 with DtOutput / 2^b <= dt, so bin 0 for
+ * any dt >= DtOutput; TIMEBIN_MAX + 1 when no bin is that short, or dt is NaN (the
+ * run stops on it as on a collapsed step). */
+long long timestep_bin(double dt, const struct params *par)
+{
+    if (!(dt > 0.0)) /* NaN, or nothing: no bin is short enough */
+        return TIMEBIN_MAX + 1;
+    int e;
+    frexp(par->DtOutput / dt, &e); /* DtOutput / dt < 2^e: bin e is short enough */
+    long long b = MAX(0, e - 2);   /* or e - 1, or, for the rounding, e - 2 */
+    while (b <= TIMEBIN_MAX && !(ldexp(par->DtOutput, -(int)b) <= dt))
+        b++;
+    return b;
+}
+
+/* *bin = max(*bin, least), atomically: several threads may raise the same particle's
+ * wake_bin; a maximum of integers comes out the same in any order. */
+static inline void raise_bin(int *bin, int least)
+{
+    int seen = __atomic_load_n(bin, __ATOMIC_RELAXED);
+    while (seen < least &&
+           !__atomic_compare_exchange_n(bin, &seen, least, 1, __ATOMIC_RELAXED,
+                                        __ATOMIC_RELAXED))
+        ;
+}
+
+/* The time-step limiter (Saitoh & Makino 2009; SWIFT's timestep_limiter_iact.h), in
+ * the force pass of particle i, whose step ends now, over its force neighbours ngb[]:
+ * i's next step is at most 2^TIMEBIN_LIMIT times theirs, and theirs at most
+ * 2^TIMEBIN_LIMIT times the one i is about to take (from its own criterion and the
+ * first condition).  A sleeping neighbour whose wake_bin so rises above its bin is
+ * woken at the end of this step (integrate.c, Durier & Dalla Vecchia 2012). */
+void limit_neighbours(const struct tree *t, const struct particle *P, int i,
+                      const int *ngb, int n, const struct params *par)
+{
+    long long most = 0;
+    for (int k = 0; k < n; k++)
+        most = MAX(most, t->hydro[ngb[k]].TimeBin);
+    int next = (int)MAX(timestep_bin(particle_timestep(&P[i], par), par),
+                        most - TIMEBIN_LIMIT);
+    raise_bin(&t->wake_bin[i], next);
+    for (int k = 0; k < n; k++)
+        raise_bin(&t->wake_bin[ngb[k]], next - TIMEBIN_LIMIT);
+}
+#else
 double global_timestep(const struct particle *P, int npart, const struct params *par)
 {
     double dt = INFINITY;
@@ -33,3 +80,4 @@ double global_timestep(const struct particle *P, int npart, const struct params 
         dt = fmin(dt, particle_timestep(&P[i], par));
     return dt;
 }
+#endif

@@ -52,6 +52,14 @@ int tree_alloc(struct tree *t, int npart)
     t->parts = calloc((size_t)t->nwork, sizeof(struct node_buffer));
     t->density = malloc(sizeof(struct density_input) * (size_t)(npart + 1));
     t->hydro = malloc(sizeof(struct hydro_input) * (size_t)(npart + 1));
+#ifdef INDIVIDUAL_TIMESTEPS
+    t->active = calloc((size_t)npart + 1, 1);
+    t->wake_bin = calloc((size_t)npart + 1, sizeof(int));
+    if (!t->active || !t->wake_bin) {
+        tree_free(t);
+        return -1;
+    }
+#endif
     if (!t->nodes || !t->groups || !t->xh || !t->order || !t->scratch || !t->work ||
         !t->parts || !t->density || !t->hydro) {
         tree_free(t);
@@ -90,6 +98,10 @@ void tree_free(struct tree *t)
     free(t->scratch);
     free(t->density);
     free(t->hydro);
+#ifdef INDIVIDUAL_TIMESTEPS
+    free(t->active);
+    free(t->wake_bin);
+#endif
     memset(t, 0, sizeof(*t));
 }
 
@@ -125,9 +137,18 @@ static int new_node(struct node_buffer *b)
     return b->n++;
 }
 
-/* Bounding box and hmax of a node's particles (indices through `order`).  The box
- * is padded by a few ulps of the coordinates so that the box tests below, which
- * round, never cut off a particle inside it. */
+/* A node's box from the corners lo, hi: padded by a few ulps of the coordinates so
+ * that the box tests below, which round, never cut off a particle inside it. */
+static void set_box(struct node *nd, const double lo[DIM], const double hi[DIM])
+{
+    for (int d = 0; d < DIM; d++) {
+        nd->centre[d] = 0.5 * (lo[d] + hi[d]);
+        nd->half[d] = 0.5 * (hi[d] - lo[d]) + 8.0 * DBL_EPSILON * MAX(fabs(lo[d]), fabs(hi[d]));
+    }
+}
+
+/* Bounding box and hmax of a node's particles (indices through `order`, or, with
+ * order NULL, the particles in tree order). */
 static void node_bounds(struct node *nd, const struct particle *P, const int *order)
 {
     double lo[DIM], hi[DIM];
@@ -137,17 +158,14 @@ static void node_bounds(struct node *nd, const struct particle *P, const int *or
     }
     nd->hmax = 0.0;
     for (int k = nd->start; k < nd->start + nd->count; k++) {
-        const struct particle *p = &P[order[k]];
+        const struct particle *p = &P[order ? order[k] : k];
         for (int d = 0; d < DIM; d++) {
             lo[d] = MIN(lo[d], p->Pos[d]);
             hi[d] = MAX(hi[d], p->Pos[d]);
         }
         nd->hmax = MAX(nd->hmax, p->Hsml);
     }
-    for (int d = 0; d < DIM; d++) {
-        nd->centre[d] = 0.5 * (lo[d] + hi[d]);
-        nd->half[d] = 0.5 * (hi[d] - lo[d]) + 8.0 * DBL_EPSILON * MAX(fabs(lo[d]), fabs(hi[d]));
-    }
+    set_box(nd, lo, hi);
 }
 
 static int octant(const double pos[DIM], const double centre[DIM])
@@ -343,6 +361,89 @@ int tree_build(struct tree *t, struct particle *P, int npart)
         }
     }
     return 0;
+}
+
+/* Box and hmax of an inner node from its children's. */
+static void children_bounds(struct node *nodes, int k)
+{
+    double lo[DIM], hi[DIM];
+    for (int d = 0; d < DIM; d++) {
+        lo[d] = INFINITY;
+        hi[d] = -INFINITY;
+    }
+    double hmax = 0.0;
+    for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip) {
+        for (int d = 0; d < DIM; d++) {
+            lo[d] = MIN(lo[d], nodes[c].centre[d] - nodes[c].half[d]);
+            hi[d] = MAX(hi[d], nodes[c].centre[d] + nodes[c].half[d]);
+        }
+        hmax = MAX(hmax, nodes[c].hmax);
+    }
+    set_box(&nodes[k], lo, hi);
+    nodes[k].hmax = hmax;
+}
+
+/* The tree's boxes and hmax brought to the particles' present positions and h, its
+ * structure and the particles' order kept: what individual time steps do between
+ * rebuilds, since a rebuild at every step would cost more than the few active
+ * particles' density and force.  Leaves from their particles in parallel, then the
+ * other nodes from their children, children before parents (backwards in preorder). */
+void tree_refit(struct tree *t, const struct particle *P)
+{
+    struct node *nodes = t->nodes;
+    int npart = t->npart, nnodes = t->nnodes;
+#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, nodes, npart, nnodes)
+    {
+#pragma omp for schedule(static)
+        for (int i = 0; i < npart; i++) {
+            for (int d = 0; d < DIM; d++)
+                XH(t, d, i) = P[i].Pos[d];
+            XH(t, DIM, i) = P[i].Hsml;
+        }
+#pragma omp for schedule(static)
+        for (int k = 0; k < nnodes; k++)
+            if (nodes[k].leaf)
+                node_bounds(&nodes[k], P, NULL);
+    }
+    for (int k = nnodes - 1; k >= 0; k--)
+        if (!nodes[k].leaf)
+            children_bounds(nodes, k);
+}
+
+/* The box and largest h of a group's active particles, around which the loops collect
+ * their neighbours' leaves: with individual steps a group often has a few active
+ * particles only (in the Sedov blast at 24^3 this took the tree walks from 12% to
+ * N% of the run); with the global step, the group's own box and hmax. */
+void active_bounds(const struct tree *t, const struct node *group, double centre[DIM],
+                   double half[DIM], double *hmax)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    struct node box = *group;
+    double lo[DIM], hi[DIM];
+    for (int d = 0; d < DIM; d++) {
+        lo[d] = INFINITY;
+        hi[d] = -INFINITY;
+    }
+    box.hmax = 0.0;
+    for (int i = group->start; i < group->start + group->count; i++) {
+        if (!t->active[i])
+            continue;
+        for (int d = 0; d < DIM; d++) {
+            lo[d] = MIN(lo[d], XH(t, d, i));
+            hi[d] = MAX(hi[d], XH(t, d, i));
+        }
+        box.hmax = MAX(box.hmax, XH(t, DIM, i));
+    }
+    set_box(&box, lo, hi);
+    group = &box;
+#else
+    (void)t;
+#endif
+    for (int d = 0; d < DIM; d++) {
+        centre[d] = group->centre[d];
+        half[d] = group->half[d];
+    }
+    *hmax = group->hmax;
 }
 
 /* Refresh h and hmax after the smoothing lengths changed: the leaves from their

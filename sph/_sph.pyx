@@ -30,6 +30,7 @@ cdef extern from "sph.h" nogil:
         double Dt
         double DtMin
         long long Step
+        long long Updates
         tree tree
         run_error err
 
@@ -42,10 +43,12 @@ cdef extern from "sph.h" nogil:
     int run_init(run_state *s, particle *P, int npart, const params *par, double time,
                  int initial_entropy)
     int run_resume(run_state *s, particle *P, int npart, double time, long long step,
-                   double dt)
+                   double dt, long long updates)
     int run_evolve(run_state *s, particle *P, int npart, const params *par,
                    double t_end, double max_seconds)
     void run_free(run_state *s)
+    void run_time_bins(const run_state *s, int *nactive, int *min_bin, int *max_bin,
+                       long long *woken)
     const char *build_options()
     int build_dimension()
     double build_boxsize()
@@ -55,6 +58,7 @@ cdef extern from "sph.h" nogil:
     const char *particle_field_name(int k)
     size_t particle_field_offset(int k)
     int particle_field_length(int k)
+    int particle_field_integer(int k)
     size_t particle_size()
     void set_default_threads()
     int get_max_threads()
@@ -98,7 +102,7 @@ def particle_dtype():
         name = particle_field_name(k).decode()
         length = particle_field_length(k)
         names.append(name)
-        base = np.int64 if name == "ID" else np.float64
+        base = np.int64 if particle_field_integer(k) else np.float64
         formats.append((base, (length,)) if name in ("Pos", "Vel", "VelPred", "Acc") else base)
         offsets.append(particle_field_offset(k))
     return np.dtype({"names": names, "formats": formats, "offsets": offsets,
@@ -187,8 +191,8 @@ cdef class Run:
     def __cinit__(self, particles, dict parameters, double time, str initial_entropy,
                   double dt_min, resume=None):
         """Start at `time` (forces computed here) with the Entropy field holding "u",
-        "P" or "A" (see ENTROPY_FROM), or with resume=(step, dt) continue a saved state
-        whose accelerations and rates are already in `particles`."""
+        "P" or "A" (see ENTROPY_FROM), or with resume=(step, dt, updates) continue a
+        saved state whose accelerations and rates are already in `particles`."""
         self.ready = False
         self.P = particle_pointer(particles)
         self.particles = particles
@@ -199,12 +203,14 @@ cdef class Run:
         cdef int entropy_from = ENTROPY_FROM[initial_entropy]
         cdef long long step = resume[0] if resume else 0
         cdef double dt = resume[1] if resume else 0.0
+        cdef long long updates = resume[2] if resume else 0
         with nogil:
             if resume is None:
                 status = run_init(&self.state, self.P, self.npart, &self.par, time,
                                   entropy_from)
             else:
-                status = run_resume(&self.state, self.P, self.npart, time, step, dt)
+                status = run_resume(&self.state, self.P, self.npart, time, step, dt,
+                                    updates)
         self.ready = True
         if status:
             self._raise()
@@ -238,3 +244,18 @@ cdef class Run:
     @property
     def dt(self):
         return self.state.Dt
+
+    @property
+    def updates(self):
+        """Particle updates (density and force) since the start."""
+        return self.state.Updates
+
+    @property
+    def time_bins(self):
+        """(particles updated in the last step, lowest bin, highest bin, particles
+        woken by the limiter so far) with individual time steps; None with the global
+        step."""
+        cdef int nactive, lo, hi
+        cdef long long woken
+        run_time_bins(&self.state, &nactive, &lo, &hi, &woken)
+        return None if nactive < 0 else (nactive, lo, hi, woken)

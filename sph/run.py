@@ -29,7 +29,11 @@ PHYSICS_KEYS = ("Gamma", "ArtBulkViscConst", "CourantFac", "Nngb", "MinAlpha",
 # what a restart must match: the physics, the lattice and the output times
 RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "BegTime", "DtOutput")
 RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc",
-                  "DtEntropy", "DivVel", "Alpha", "DtAlpha")
+                  "DtEntropy", "DivVel", "Alpha", "DtAlpha",
+                  # individual time steps: the bins, and what a sleeping particle's
+                  # neighbours read of it before it is next active
+                  "TimeBin", "DhsmlDensityFactor", "CurlVel")
+INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
 NEIGHBOUR_WARNING = 4.0  # neighbour counts off Nngb by more than this factor: warning
@@ -133,11 +137,18 @@ def restart_path(snapshot):
     return root + ".restart.npz"
 
 
+def restart_fields(dtype):
+    """The fields a restart keeps, of those this build's particles have."""
+    individual = "TimeBin" in dtype.names
+    return [f for f in RESTART_FIELDS if f in dtype.names
+            and (individual or f not in INDIVIDUAL_ONLY)]
+
+
 def write_restart(path, p, k, sim, options):
     """The state of the particles p (in ID order) after output k, for --restart
     (temporary file, then rename)."""
-    arrays = {f: p[f] for f in RESTART_FIELDS if f in p.dtype.names}
-    meta = np.array([k, sim.step, sim.time, sim.dt])
+    arrays = {f: p[f] for f in restart_fields(p.dtype)}
+    meta = np.array([k, sim.step, sim.time, sim.dt, sim.updates])
     with atomic_file(path, "wb") as f:
         np.savez(f, meta=meta, options=np.array(options), **arrays)
 
@@ -168,11 +179,13 @@ def read_restart(snapshot, sph, params):
                                  f"{header['params'].get(key)} there and is {params[key]} "
                                  "in the parameter file; only MaxTime may change")
         particles = np.zeros(len(saved["ID"]), dtype=sph.particle_dtype())
-        for field in RESTART_FIELDS:
-            if field in particles.dtype.names:
-                particles[field] = saved[field]
-        k, step, time, dt = saved["meta"]
-    return particles, int(k), int(step), float(time), float(dt)
+        for field in restart_fields(particles.dtype):
+            particles[field] = saved[field]
+        meta = saved["meta"]
+    k, step, time, dt = meta[:4]
+    # files of earlier versions have no update count: with the global step it is N steps
+    updates = meta[4] if len(meta) > 4 else len(particles) * (step + 1)
+    return particles, int(k), int(step), float(time), float(dt), int(updates)
 
 
 def conserved(particles, gamma):
@@ -281,13 +294,15 @@ def run(param_path, restart=None, stream=sys.stdout):
     check_scene(param_path, params, scene)
     gamma, dim, base = params["Gamma"], sph.DIMENSION, params["OutputFileBase"]
     physics = {k: params[k] for k in PHYSICS_KEYS if k in params}
+    if "INDIVIDUAL_TIMESTEPS" in core.option_set(sph.OPTIONS):
+        physics["DtOutput"] = params["DtOutput"]  # the step of time bin 0
     times = output_times(params)
     dt_min = 1e-10 * (params["MaxTime"] - params["BegTime"])
     check_output_folder(base)
 
     print(f"sph: build {sph.OPTIONS}, {sph.max_threads()} thread(s)", file=stream)
     if restart:
-        particles, k0, step, t0, dt = read_restart(restart, sph, params)
+        particles, k0, step, t0, dt, updates = read_restart(restart, sph, params)
         first, start_time = k0 + 1, t0
     else:
         try:
@@ -303,18 +318,19 @@ def run(param_path, restart=None, stream=sys.stdout):
     try:
         with Signals().installed() as signals:
             if restart:
-                sim = sph.Run(particles, physics, t0, "A", dt_min, resume=(step, dt))
+                sim = sph.Run(particles, physics, t0, "A", dt_min,
+                              resume=(step, dt, updates))
                 print(f"sph: restart from {restart} (t = {t0:g}, step {step})", file=stream)
             else:
                 sim = sph.Run(particles, physics, start_time, given, dt_min)
             log = ConservationLog(base, dim, resume_time=t0 if restart else None)
             for k in range(first, len(times)):
-                advance(sim, times[k], start)
+                advance(sim, times[k], start, len(particles))
                 with signals.deferred():
                     path = write_output(particles, k, times[k], sim, sph, params, dim)
                     drift = log.add(times[k], sim.step, *conserved(particles, gamma))
                     done = path
-                report(stream, times[k], sim, start, drift, path)
+                report(stream, times[k], sim, start, drift, path, len(particles))
                 warnings.check(particles, drift, times[k])
     except Interrupted as sig:
         last = f"the last complete snapshot is {done}" if done else "no snapshot was written"
@@ -328,13 +344,25 @@ def run(param_path, restart=None, stream=sys.stdout):
     return done
 
 
-def advance(sim, t_out, start):
+def time_bins(sim, npart):
+    """With individual time steps, the share of particles the last step updated and
+    the spread of the bins, for the progress lines; "" with the global step."""
+    bins = sim.time_bins
+    if bins is None:
+        return ""
+    nactive, lo, hi, _ = bins
+    return (f"active {100.0 * nactive / npart:5.1f}% bins {lo}-{hi} "
+            f"updates {sim.updates:.4g}  ")
+
+
+def advance(sim, t_out, start, npart):
     while sim.time < t_out:
         sim.evolve(t_out, max_seconds=1.0)
         elapsed = _time.perf_counter() - start
         if elapsed > PROGRESS_AFTER and sim.time < t_out and sys.stderr.isatty():
             print(f"\r  t = {sim.time:.6g}  step {sim.step}  dt {sim.dt:.3g}  "
-                  f"wall {elapsed:.1f} s", end="", file=sys.stderr, flush=True)
+                  f"{time_bins(sim, npart)}wall {elapsed:.1f} s", end="", file=sys.stderr,
+                  flush=True)
 
 
 def write_output(particles, k, t_out, sim, sph, params, dim):
@@ -364,9 +392,10 @@ def write_crash(particles, base, sim, start_time, sph, params, dim, err):
     return path
 
 
-def report(stream, t_out, sim, start, drift, path):
+def report(stream, t_out, sim, start, drift, path, npart):
     if sys.stderr.isatty() and _time.perf_counter() - start > PROGRESS_AFTER:
         print("\r", end="", file=sys.stderr)
     print(f"t = {t_out:<10.6g} step {sim.step:<7d} dt {sim.dt:<10.3e} "
+          f"{time_bins(sim, npart)}"
           f"wall {_time.perf_counter() - start:8.2f} s  E/E0-1 = {drift:+.2e}  -> {path}",
           file=stream, flush=True)
