@@ -15,7 +15,7 @@ OPT += -DOMP=2
 PYTHON ?= python3
 export OPT SYSTYPE
 
-.PHONY: all build deps run test solutions clean
+.PHONY: all build deps run test solutions kh-reference clean
 
 # Build the extension in place (sph/_sph*.so); a change of OPT forces a full rebuild.
 all build:
@@ -41,6 +41,19 @@ test: deps
 solutions:
 	$(PYTHON) -m sph.riemann --time 0.1 --out shocktube/solution.txt
 	$(PYTHON) -m sph.sedov_exact --time 0.04 --out sedov/sedov_raw
+
+# Regenerate the grid-code Kelvin-Helmholtz references (kh/kh_reference.txt, the
+# sharp state's kh/kh_reference_sharp.txt and docs/kh/kh_reference_rho.npz) with
+# PyClaw, in a venv of its own (PyClaw is no dependency of sph; it needs gfortran).
+# About 25 CPU minutes, most of it the 512^2 run.
+KH_VENV ?= .venv-kh
+kh-reference:
+	test -x $(KH_VENV)/bin/python || $(PYTHON) -m venv $(KH_VENV)
+	$(KH_VENV)/bin/python -m pip install -q numpy matplotlib meson-python meson ninja
+	$(KH_VENV)/bin/python -m pip install -q --no-build-isolation clawpack
+	$(KH_VENV)/bin/python benchmarks/kh_reference.py --state mcnally \
+		--resolutions 128 256 512 --fields docs/kh/kh_reference_rho.npz
+	$(KH_VENV)/bin/python benchmarks/kh_reference.py --state sharp --resolutions 128 256
 
 clean:
 	rm -rf build sph/_sph*.so tests/.builds

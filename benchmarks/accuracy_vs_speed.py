@@ -8,8 +8,10 @@ a ladder, the slides' parameter file is run with its own build (sph.variants) an
 recorded: N, steps, particle updates, wall and CPU seconds (user + sys of the run,
 median of --repeats runs, with the spread), threads, and the error against the exact
 solution -- shock tube: L1 of rho, v, P over |x| <= 0.25; Sedov: binned L1 of rho, P,
-v_r inside 1.2 r_s and the shock-radius error (outer half maximum); KH: the error of
-the seeded mode's growth rate against linear theory.  Then the 1 -> 2 thread speed-up
+v_r inside 1.2 r_s and the shock-radius error (outer half maximum); KH: McNally et
+al. (2012)'s smooth state (kh/kh_mcnally*.param), the mean of |ln M - ln M_ref| over
+0.1 <= t <= 1.5 against the grid-code reference kh/kh_reference.txt (its finest
+column; sph.khmode.reference_error).  Then the 1 -> 2 thread speed-up
 of the plain run at one resolution per scene (1- and 2-thread runs alternating).
 
 Writes benchmarks/results/<scene>.csv (rows for the same options and Ngrid are
@@ -57,7 +59,9 @@ SCENES = {
                       # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
                       # which every loop runs serially
                       speedup=(16000, {}), changes={}),
-    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh", "kh2", "kh3"),
+    # KH: McNally's smooth state, whose mode converges (the slides' sharp one seeds its
+    # own billows at every resolution); outputs every 0.05, as the reference's
+    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh_mcnally", "kh_mcnally2", "kh_mcnally3"),
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
     "sedov": dict(flag="THREE_D_SEDOV", folder="sedov", files=("sedov", "sedov2", "sedov3"),
@@ -66,11 +70,11 @@ SCENES = {
                   # the steps of the full run, so that 1-thread runs at 64^3 stay short
                   speedup=(64, dict(MaxTime=0.01, DtOutput=0.01))),
 }
-KH_GROWTH_WINDOW = (0.1, 0.6)
+KH_REFERENCE = os.path.join(ROOT, "kh", "kh_reference.txt")
 COLUMNS = ("scene", "options", "ngrid", "n", "steps", "updates", "threads", "repeats",
            "wall_s", "wall_min", "wall_max", "cpu_s", "cpu_min", "cpu_max",
            "updates_per_cpu_s", "err_rho", "err_v", "err_P", "err_rshock", "err_rpeak",
-           "peak_ratio", "err_growth")
+           "peak_ratio", "err_mode")
 
 
 def option_set_flags(name):
@@ -129,12 +133,16 @@ def errors(scene, folder, params):
         return dict(err_rho=err["rho"], err_v=err["vr"], err_P=err["P"],
                     err_rshock=est["half_max"] / r_s - 1.0,
                     err_rpeak=est["peak"] / r_s - 1.0, peak_ratio=est["peak_rho"] / rho.max())
-    paths = [os.path.join(folder, f"run_{k}.txt") for k in range(last + 1)]
+    return kh_error([os.path.join(folder, f"run_{k}.txt") for k in range(last + 1)])
+
+
+def kh_error(paths):
+    """The KH error of a run's snapshots: khmode.reference_error of its M(t) against
+    the finest resolution of the grid-code reference (what `python -m sph.khmode
+    --reference` prints and plots)."""
     t, amp = khmode.amplitude_series(paths)
-    # a fixed window, the early phase where linear theory grows the seed ~20x: the
-    # automatic one finds no phase at all where the mode hardly grows
-    rate = khmode.growth_rate(t, amp, window=KH_GROWTH_WINDOW)[0]
-    return dict(err_growth=rate / khmode.linear_rate() - 1.0)
+    t_ref, m_ref = khmode.reference_curve(khmode.read_reference(KH_REFERENCE))
+    return dict(err_mode=khmode.reference_error(t, amp, t_ref, m_ref))
 
 
 def measure(scene, options, ngrid, repeats, threads=2):
@@ -222,7 +230,7 @@ def chart_lines(rows, x, y, xlabel, ylabel, title, out, label_points=False):
 def chart_error(scene, rows):
     measures = {"shocktube": ("err_rho", "L1(rho), |x| <= 0.25"),
                 "sedov": ("err_rho", "binned L1(rho) inside 1.2 r_s"),
-                "kh": ("err_growth", "|growth rate / linear theory - 1|")}
+                "kh": ("err_mode", "mean |ln M - ln M_ref|, 0.1 <= t <= 1.5")}
     key, label = measures[scene]
     return chart_lines(rows, lambda r: as_float(r, "cpu_s"), lambda r: abs(as_float(r, key)),
                        "CPU seconds (user + sys, 2 threads)", label,

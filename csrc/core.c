@@ -23,6 +23,9 @@ const char *build_options(void)
 #ifdef AC
         " AC"
 #endif
+#ifdef WENDLAND_C4
+        " WENDLAND_C4"
+#endif
 #ifdef _OPENMP
         " SYSTYPE=with_omp OMP=" STR(OMP)
 #else

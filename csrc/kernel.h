@@ -1,10 +1,15 @@
-/* kernel.h -- the cubic spline kernel with compact support h (Monaghan 1992, in the
- * normalisation of Springel & Hernquist 2002), u = r/h:
+/* kernel.h -- the SPH kernel with compact support h, u = r/h; it exists only here.
  *
+ * Default: the cubic spline (Monaghan 1992, in the normalisation of Springel &
+ * Hernquist 2002),
  *   W(r, h) = sigma / h^D * w(u),
  *   w(u) = 1 - 6u^2 + 6u^3 (0 <= u <= 1/2),  2(1-u)^3 (1/2 <= u <= 1),  0 otherwise,
+ * sigma = 4/3, 40/(7 pi), 8/pi for D = 1, 2, 3.
  *
- * sigma = 4/3, 40/(7 pi), 8/pi for D = 1, 2, 3.  The kernel exists only here.
+ * -DWENDLAND_C4: the Wendland C4 function (Dehnen & Aly 2012, table 1), which has no
+ * pairing instability however many neighbours it is given:
+ *   w(u) = (1-u)^5 (1 + 5u + 8u^2)            (D = 1, sigma = 3/2),
+ *   w(u) = (1-u)^6 (1 + 6u + 35/3 u^2)        (D = 2, 3; sigma = 9/pi, 495/(32 pi)).
  */
 #ifndef KERNEL_H
 #define KERNEL_H
@@ -18,14 +23,29 @@
 #endif
 
 #if DIM == 1
-#define KERNEL_NORM (4.0 / 3.0)
 #define VOLUME_FACTOR 2.0 /* alpha_D in alpha_D h^D rho = m Nngb */
 #elif DIM == 2
-#define KERNEL_NORM (40.0 / (7.0 * M_PI))
 #define VOLUME_FACTOR M_PI
 #else
-#define KERNEL_NORM (8.0 / M_PI)
 #define VOLUME_FACTOR (4.0 * M_PI / 3.0)
+#endif
+
+#ifdef WENDLAND_C4
+#if DIM == 1
+#define KERNEL_NORM 1.5
+#elif DIM == 2
+#define KERNEL_NORM (9.0 / M_PI)
+#else
+#define KERNEL_NORM (495.0 / (32.0 * M_PI))
+#endif
+#else
+#if DIM == 1
+#define KERNEL_NORM (4.0 / 3.0)
+#elif DIM == 2
+#define KERNEL_NORM (40.0 / (7.0 * M_PI))
+#else
+#define KERNEL_NORM (8.0 / M_PI)
+#endif
 #endif
 
 /* h^D for the kernel normalisation. */
@@ -48,6 +68,29 @@ static inline double positive_part(double x)
     return 0.5 * (x + fabs(x));
 }
 
+#ifdef WENDLAND_C4
+/* Dimensionless shape w(u) of the Wendland C4 function, with a = (1-u)_+. */
+static inline double kernel_shape(double u)
+{
+    double a = positive_part(1.0 - u), a2 = a * a, a5 = a2 * a2 * a;
+#if DIM == 1
+    return a5 * (1.0 + u * (5.0 + 8.0 * u));
+#else
+    return a5 * a * (1.0 + u * (6.0 + (35.0 / 3.0) * u));
+#endif
+}
+
+/* Derivative dw/du: -14 u (1 + 4u) a^4 (D = 1), -(56/3) u (1 + 5u) a^5 (D = 2, 3). */
+static inline double kernel_shape_deriv(double u)
+{
+    double a = positive_part(1.0 - u), a2 = a * a;
+#if DIM == 1
+    return -14.0 * u * (1.0 + 4.0 * u) * a2 * a2;
+#else
+    return -(56.0 / 3.0) * u * (1.0 + 5.0 * u) * a2 * a2 * a;
+#endif
+}
+#else
 /* Dimensionless shape w(u), written as the M4 B-spline's truncated powers,
  * w = 2 (1-u)_+^3 - 8 (1/2-u)_+^3: the piecewise form above without branches. */
 static inline double kernel_shape(double u)
@@ -62,6 +105,7 @@ static inline double kernel_shape_deriv(double u)
     double a = positive_part(1.0 - u), b = positive_part(0.5 - u);
     return 24.0 * b * b - 6.0 * a * a;
 }
+#endif /* WENDLAND_C4 */
 
 /* W(r, h) and dW/dr(r, h), exactly zero from r = h on. */
 static inline void kernel_eval(double r, double h, double *wk, double *dwk)

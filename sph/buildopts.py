@@ -7,13 +7,13 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC")
+SWITCHES = ("REDUCEVISC", "AC", "WENDLAND_C4")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
           "OMP": "a positive number of threads, e.g. -DOMP=2"}
 SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
-           "-DREDUCEVISC, -DAC, -DPERIODIC=<box size>, -DOMP=<threads>")
+           "-DREDUCEVISC, -DAC, -DWENDLAND_C4, -DPERIODIC=<box size>, -DOMP=<threads>")
 
 
 class OptError(ValueError):

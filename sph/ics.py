@@ -88,6 +88,14 @@ def light_lattice_shape(count, spacing):
 
 
 def kelvin_helmholtz(params):
+    """The KH scene: McNally et al.'s smooth state when the parameter file gives a
+    RampWidth > 0, else the slides' two sharp layers (sharp_kelvin_helmholtz)."""
+    if params.get("RampWidth", 0.0) > 0.0:
+        return mcnally_kelvin_helmholtz(params)
+    return sharp_kelvin_helmholtz(params)
+
+
+def sharp_kelvin_helmholtz(params):
     """Two shearing layers in the periodic unit box (Price 2008; McNally et al. 2012 seed).
 
     Ngrid is particles per unit length in the dense band (an Ngrid x Ngrid/2 lattice);
@@ -121,6 +129,97 @@ def kh_seed(x, y):
     envelope = (np.exp(-(y - 0.25) ** 2 / (2 * s["width"] ** 2))
                 + np.exp(-(y - 0.75) ** 2 / (2 * s["width"] ** 2)))
     return s["amplitude"] * np.sin(2.0 * np.pi * x / s["wavelength"]) * envelope
+
+
+# McNally, Lyra & Passy 2012 (ApJS 201, 18), section 3: smooth ramps of width Delta
+# between rho1 (light, vx = U1) and rho2 (dense, vx = U2), vy = 0.01 sin(4 pi x)
+MCNALLY = dict(rho1=1.0, rho2=2.0, u1=0.5, u2=-0.5, seed=0.01, wavelength=0.5,
+               pressure=2.5)
+
+
+def mcnally_profile(y, f1, f2, delta):
+    """McNally's ramp of a field between f1 (outer) and f2 (middle), fm = (f1 - f2)/2:
+    f1 - fm e^((y-1/4)/D) (y < 1/4), f2 + fm e^((1/4-y)/D) (< 1/2),
+    f2 + fm e^((y-3/4)/D) (< 3/4), f1 - fm e^((3/4-y)/D) (< 1)."""
+    y = np.mod(np.asarray(y, dtype=float), 1.0)
+    fm = 0.5 * (f1 - f2)
+    return np.select([y < 0.25, y < 0.5, y < 0.75],
+                     [f1 - fm * np.exp((y - 0.25) / delta),
+                      f2 + fm * np.exp((0.25 - y) / delta),
+                      f2 + fm * np.exp((y - 0.75) / delta)],
+                     f1 - fm * np.exp((0.75 - y) / delta))
+
+
+def mcnally_column_mass(y, delta):
+    """The mass per unit width below y in [0, 1], int_0^y rho dy', of McNally's
+    density: the profile integrated piece by piece."""
+    rho1, rho2 = MCNALLY["rho1"], MCNALLY["rho2"]
+    rm = 0.5 * (rho1 - rho2)
+    y = np.asarray(y, dtype=float)
+    tail = np.exp(-0.25 / delta)
+
+    def piece(k, z):  # mass of piece k from its start to z
+        a = 0.25 * k
+        if k == 0:
+            return rho1 * (z - a) - rm * delta * (np.exp((z - 0.25) / delta) - tail)
+        if k == 1:
+            return rho2 * (z - a) - rm * delta * (np.exp((0.25 - z) / delta) - 1.0)
+        if k == 2:
+            return rho2 * (z - a) + rm * delta * (np.exp((z - 0.75) / delta) - tail)
+        return rho1 * (z - a) + rm * delta * (np.exp((0.75 - z) / delta) - 1.0)
+
+    total = np.zeros_like(y)
+    below = 0.0
+    for k in range(4):
+        lo, hi = 0.25 * k, 0.25 * (k + 1)
+        inside = (y >= lo) & ((y < hi) | (k == 3))
+        total = np.where(inside, below + piece(k, np.clip(y, lo, hi)), total)
+        below += piece(k, hi)
+    return total
+
+
+def mcnally_rows(ngrid, delta):
+    """Row heights y_k and particles per row of the smooth state's lattice.
+
+    Equal masses m = 2 / Ngrid^2 (as the sharp scene: Ngrid per unit length where
+    rho = 2), nx = Ngrid 2^(-1/4) particles in every row (square cells at the geometric
+    mean density sqrt(2); cells are 2^(1/4) : 1 tall where rho = 1, 1 : 2^(1/4) flat
+    where rho = 2), and the rows stretched in y so that each holds the mass of its own
+    strip: row k sits where the column mass is (k + 1/2) m nx."""
+    mass = 2.0 / ngrid ** 2
+    nx = int(round(ngrid * 2.0 ** -0.25))
+    column = mcnally_column_mass(1.0, delta)
+    ny = int(round(column / (mass * nx)))
+    targets = (np.arange(ny) + 0.5) * column / ny
+    lo, hi = np.zeros(ny), np.ones(ny)
+    for _ in range(60):  # bisection of the monotone column mass, to round-off
+        mid = 0.5 * (lo + hi)
+        below = mcnally_column_mass(mid, delta) < targets
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return 0.5 * (lo + hi), nx, column / (nx * ny)
+
+
+def mcnally_kelvin_helmholtz(params):
+    """McNally et al. 2012's well-posed KH state: rho and vx follow the smooth ramps of
+    width Delta = RampWidth (mcnally_profile), P = 2.5, vy = 0.01 sin(4 pi x) everywhere.
+
+    Equal-mass particles on a lattice stretched in y (mcnally_rows): every row has the
+    same nx and x positions, so the density varies only from row to row, smoothly, and
+    no two lattices meet anywhere.  The particle mass is the column mass over the
+    particle count, so the mean density is exactly McNally's."""
+    delta, ngrid = params["RampWidth"], params["Ngrid"]
+    rows, nx, mass = mcnally_rows(ngrid, delta)
+    x = (np.arange(nx) + 0.5) / nx
+    xx, yy = np.meshgrid(x, rows)
+    pos = np.column_stack([xx.ravel(), yy.ravel()])
+    mc = MCNALLY
+    rho = mcnally_profile(pos[:, 1], mc["rho1"], mc["rho2"], delta)
+    vel = np.zeros_like(pos)
+    vel[:, 0] = mcnally_profile(pos[:, 1], mc["u1"], mc["u2"], delta)
+    vel[:, 1] = mc["seed"] * np.sin(2.0 * np.pi * pos[:, 0] / mc["wavelength"])
+    n = len(pos)
+    return dict(pos=pos, vel=vel, mass=np.full(n, mass), P=np.full(n, mc["pressure"]),
+                h=hsml_guess(mass, rho, params["Nngb"], 2))
 
 
 SEDOV_ENERGY = 1.0

@@ -4,12 +4,15 @@
                          [--plot OUT.png]
     python -m sph.khmode --runs kh kh2 kh3 [--table OUT.txt] [--plot OUT.png]
                          [--density OUT.png] [--pressure OUT.png] [--times T ...]
+                         [--reference kh_reference.txt]
 
 ``--runs BASE ...`` reads every ``<BASE>_<k>.txt`` in the current folder.  For each run
 it prints the growth rate of the seeded mode against linear theory and the pressure
 spread at the interfaces; ``--table`` writes t, M and the spreads of every run,
 ``--plot`` draws ln M against t with the linear-theory slope, ``--density`` and
 ``--pressure`` draw maps of every run at ``--times`` (default 0.5 1 2 and 1).
+``--reference`` (a grid code's M(t), benchmarks/kh_reference.py) prints each run's
+error against it (reference_error) and makes ``--plot`` draw M(t) beside it.
 
 Mode amplitude (McNally, Lyra & Passy 2012, ApJS 201, 18, section 3): with the weight
 E(y) = exp(-4 pi |y - 1/4|) for y < 1/2 and exp(-4 pi |(1 - y) - 1/4|) for y >= 1/2,
@@ -174,6 +177,50 @@ def growth_rate(t, M, window=None):
     return float(rate), (float(tw[0]), float(tw[-1])), len(tw)
 
 
+# --------------------------------------------------------------------------- reference
+
+ERROR_WINDOW = (0.1, 1.5)   # of reference_error: linear growth and the start of the
+                            # non-linear phase, before the billows of every code differ
+REFERENCE_KEYS = ("code", "solver", "limiter", "state", "resolutions", "mode", "command")
+
+
+def read_reference(path):
+    """A grid-code reference table (benchmarks/kh_reference.py): dict with the header
+    lines (code, solver, limiter, state, ...), t, and M: {resolution: array}, in the
+    order of the columns (coarse to fine)."""
+    header, cols = read_snapshot(path)
+    missing = [key for key in REFERENCE_KEYS if key not in header]
+    if missing or "t" not in cols:
+        raise KHError(f"{path}: not a KH reference table (no {', '.join(missing) or 't'} "
+                      "in its header); make it with benchmarks/kh_reference.py")
+    amps = {int(name[2:]): col for name, col in cols.items() if name.startswith("M_")}
+    if not amps:
+        raise KHError(f"{path}: no M_<resolution> column")
+    return dict(header={key: header[key] for key in header if key != "params"},
+                t=cols["t"], M=amps)
+
+
+def reference_curve(ref, resolution=None):
+    """(t, M) of one resolution of a reference (default: the finest)."""
+    res = max(ref["M"]) if resolution is None else resolution
+    return ref["t"], ref["M"][res]
+
+
+def reference_error(t, M, t_ref, M_ref, window=ERROR_WINDOW):
+    """One number for a run against the reference: the mean of |ln M - ln M_ref| over
+    the run's outputs with window[0] <= t <= window[1], M_ref taken between its own
+    times by linear interpolation of ln M_ref.  0.1 is a 10% error throughout; the
+    log weighs the small early amplitudes as much as the large late ones."""
+    t, M = np.asarray(t, dtype=float), np.asarray(M, dtype=float)
+    pick = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    if np.count_nonzero(pick) < 2:
+        raise KHError(f"fewer than 2 outputs in {window[0]:g} <= t <= {window[1]:g}")
+    if t[pick].min() < t_ref.min() - 1e-9 or t[pick].max() > t_ref.max() + 1e-9:
+        raise KHError(f"the reference covers t = {t_ref.min():g} .. {t_ref.max():g} only")
+    ln_ref = np.interp(t[pick], t_ref, np.log(M_ref))
+    return float(np.mean(np.abs(np.log(M[pick]) - ln_ref)))
+
+
 # --------------------------------------------------------------------------- pressure
 
 def default_band(cols):
@@ -295,6 +342,33 @@ def write_runs_table(path, labels, results):
     return path
 
 
+def draw_reference(ax, ref):
+    """The reference's M(t), every resolution, in greys (finest darkest), on `ax`."""
+    res = sorted(ref["M"])
+    for k, n in enumerate(res):
+        grey = str(0.6 * (len(res) - 1 - k) / max(1, len(res) - 1))
+        ax.plot(ref["t"], ref["M"][n], "-", lw=2.5, color=grey,
+                label=f"{ref['header']['code'].split(',')[0]} {n}$^2$")
+
+
+def plot_against_reference(labels, results, ref, out, errors=None, title=None):
+    """M(t) of each run with the grid-code reference, log scale; the legend gives each
+    run's reference_error."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
+    draw_reference(ax, ref)
+    for k, (label, res) in enumerate(zip(labels, results)):
+        err = (errors or {}).get(label)
+        text = label if err is None else f"{label} (error {err:.2f})"
+        ax.plot(res["t"], res["M"], "o-", ms=3, color=f"C{k % 10}", label=text)
+    ax.axvspan(*ERROR_WINDOW, color="0.9", zorder=0)
+    ax.set(yscale="log", xlabel="t", ylabel="M",
+           title=title or "KH mode amplitude against the grid code")
+    ax.legend(fontsize="x-small")
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
+
+
 def draw_growth(ax, labels, results, fits=None):
     """ln M against t for each run on `ax`, with the fitted line (thick, pale) and the
     linear-theory slope (dashed) drawn from the start of each run's fit window."""
@@ -331,7 +405,8 @@ def plot_growth(labels, results, out, fits=None, title=None):
 
 def plot_maps(grid, out, name="rho", vmin=None, vmax=None, cmap="viridis",
               panel=2.3, dpi=80, npix=200):
-    """grid: list of rows, each a list of (title, cols); one colour scale."""
+    """grid: list of rows, each a list of (title, cols); one colour scale.  cols is a
+    snapshot's columns, or a 2-D array of a grid code's cells, field[y, x]."""
     nrows, ncols = len(grid), max(len(row) for row in grid)
     fig, axes = plt.subplots(nrows, ncols, squeeze=False, layout="constrained",
                              figsize=(panel * ncols + 0.9, panel * nrows + 0.3))
@@ -343,7 +418,11 @@ def plot_maps(grid, out, name="rho", vmin=None, vmax=None, cmap="viridis",
                 ax.set_visible(False)
                 continue
             title, cols = row[c]
-            im = draw_map(ax, cols, name, vmin, vmax, cmap, npix=npix)
+            if isinstance(cols, np.ndarray):
+                im = ax.imshow(cols, origin="lower", extent=(0, 1, 0, 1), vmin=vmin,
+                               vmax=vmax, cmap=cmap, interpolation="nearest")
+            else:
+                im = draw_map(ax, cols, name, vmin, vmax, cmap, npix=npix)
             ax.set(xticks=[], yticks=[])
             ax.set_title(title, fontsize="small")
     fig.colorbar(im, ax=axes.ravel().tolist(), label=name, shrink=0.9)
@@ -379,7 +458,31 @@ def _parser():
                    "(default one light-medium particle spacing)")
     p.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"),
                    help="fit window of the growth rate (default automatic)")
+    p.add_argument("--reference", metavar="REF.txt",
+                   help="grid-code M(t) (kh_reference.txt): print each run's error "
+                        "against its finest resolution; --plot then draws M(t) with it")
+    p.add_argument("--reference-density", metavar="REF.npz",
+                   help="a grid code's density maps (kh_reference.py --fields): a row "
+                        "beside the runs' --density maps, at the same --times")
     return p
+
+
+def reference_maps(path, times):
+    """(title, rho[y, x]) of a grid code's saved density at each time."""
+    try:
+        with np.load(path) as saved:
+            fields = {key: saved[key] for key in saved.files}
+    except (OSError, ValueError) as err:
+        raise KHError(f"{path}: cannot read the reference density ({err})") from None
+    row = []
+    for t in times:
+        key = f"rho_t{t:g}"
+        if key not in fields:
+            raise KHError(f"{path} has no density at t = {t:g} (it has "
+                          f"{', '.join(sorted(fields))})")
+        n = fields[key].shape[0]
+        row.append((f"grid code {n}$^2$, t = {t:g}", fields[key]))
+    return row
 
 
 def _main(args):
@@ -409,9 +512,21 @@ def _main(args):
             print(f"{label:>8s} {res['t'][k]:6.3g} {res['M'][k]:9.5f} {res['P_std'][k]:8.4f} "
                   f"{res['P_range'][k]:8.4f} {res['Pl_std'][k]:8.4f} "
                   f"{res['Pl_range'][k]:8.4f} {res['mixed'][k]:7.4f}")
+    errors = {}
+    if args.reference:
+        ref = read_reference(args.reference)
+        t_ref, m_ref = reference_curve(ref)
+        print(f"reference {args.reference}: {ref['header']['code'].split(',')[0]}, "
+              f"{max(ref['M'])}^2; error = mean |ln M - ln M_ref| over "
+              f"{ERROR_WINDOW[0]:g} <= t <= {ERROR_WINDOW[1]:g}")
+        for label, res in zip(labels, results):
+            errors[label] = reference_error(res["t"], res["M"], t_ref, m_ref)
+            print(f"{label}: error {errors[label]:.3f} against the reference")
     if args.table:
         print(f"wrote {write_runs_table(args.table, labels, results)}")
-    if args.plot:
+    if args.plot and args.reference:
+        print(f"wrote {plot_against_reference(labels, results, ref, args.plot, errors)}")
+    elif args.plot:
         print(f"wrote {plot_growth(labels, results, args.plot, fits)}")
     for kind, out in (("rho", args.density), ("P", args.pressure)):
         if not out:
@@ -419,6 +534,8 @@ def _main(args):
         times = args.times or ([0.5, 1.0, 2.0] if kind == "rho" else [1.0])
         grid = [[(f"{label}, t = {t:g}", _at_time(p, t)) for t in times]
                 for label, p in zip(labels, paths)]
+        if kind == "rho" and args.reference_density:
+            grid.append(reference_maps(args.reference_density, times))
         if len(times) == 1:  # one time: the runs side by side
             grid = [[row[0] for row in grid]]
         if kind == "rho":

@@ -5,7 +5,10 @@ given twice or a value of the wrong type is an error naming the file, the line a
 the key.  Keys that belong to an OPT flag are required in builds with that flag and
 rejected, with the flag named, in builds without it.  A few keys are optional and
 default to the course's values: the shock tube states and the Sedov blast energy
-(for stress tests); they too belong to their scene's flag.
+(for stress tests); they too belong to their scene's flag.  One optional key is
+left out when it is missing (default ABSENT), so that the runs of the slides echo
+exactly the parameters they always did: RampWidth, which selects McNally et al.'s
+smooth Kelvin-Helmholtz state.
 """
 from collections import namedtuple
 
@@ -14,6 +17,7 @@ Key = namedtuple("Key", "name kind option check help default", defaults=(None,))
 _positive = (lambda v: v > 0, "must be > 0")
 _nonnegative = (lambda v: v >= 0, "must be >= 0")
 _any = (lambda v: True, "")
+ABSENT = "absent"  # default of an optional key that stays out of the values when missing
 
 KEYS = (
     Key("OutputFileBase", str, None, _any, "base name of the output files"),
@@ -37,6 +41,9 @@ KEYS = (
     Key("RightDensity", float, "ONE_D_SHOCKTUBE", _positive, "shock tube right rho", 0.25),
     Key("RightPressure", float, "ONE_D_SHOCKTUBE", _positive, "shock tube right P", 0.1),
     Key("BlastEnergy", float, "THREE_D_SEDOV", _positive, "Sedov blast energy E", 1.0),
+    Key("RampWidth", float, "TWO_D_KH", _nonnegative, "KH: width Delta of McNally et "
+        "al. (2012)'s smooth ramps, their state (0 or absent: the slides' sharp one)",
+        ABSENT),
 )
 KEYS_BY_NAME = {key.name: key for key in KEYS}
 
@@ -116,7 +123,9 @@ def read_params(path, options):
         values[name], where[name] = value, number
 
     for key in KEYS:
-        if key.name not in values and key.default is not None and key.option in options:
+        if key.name in values or key.default is ABSENT:
+            continue
+        if key.default is not None and key.option in options:
             values[key.name] = key.default
         if key.name not in values and (key.option is None or key.option in options):
             extra = f" (a -D{key.option} build needs it)" if key.option else ""
@@ -127,9 +136,12 @@ def read_params(path, options):
 
 
 # alpha_D sigma_D w(0): the particle's own share of alpha_D h^D rho = m Nngb; a smaller
-# Nngb has no solution h (the constraint is already exceeded at h -> 0)
+# Nngb has no solution h (the constraint is already exceeded at h -> 0); cubic spline
+# and, with -DWENDLAND_C4, Wendland C4 (csrc/kernel.h)
 SELF_NEIGHBOURS = {"ONE_D_SHOCKTUBE": (1, 8.0 / 3.0), "TWO_D_KH": (2, 40.0 / 7.0),
                    "THREE_D_SEDOV": (3, 32.0 / 3.0)}
+SELF_NEIGHBOURS_WENDLAND_C4 = {"ONE_D_SHOCKTUBE": (1, 3.0), "TWO_D_KH": (2, 9.0),
+                               "THREE_D_SEDOV": (3, 495.0 / 24.0)}
 MAX_OUTPUTS = 100000
 
 
@@ -142,7 +154,8 @@ def _check_consistency(path, values, where, options):
         raise ParamError(f"{path}, line {where['DtOutput']}: DtOutput {values['DtOutput']:g} "
                          f"asks for {outputs:.3g} snapshots between BegTime and MaxTime "
                          f"(at most {MAX_OUTPUTS}): raise DtOutput")
-    for scene, (dim, least) in SELF_NEIGHBOURS.items():
+    table = SELF_NEIGHBOURS_WENDLAND_C4 if "WENDLAND_C4" in options else SELF_NEIGHBOURS
+    for scene, (dim, least) in table.items():
         if scene in options and values["Nngb"] <= least:
             raise ParamError(f"{path}, line {where['Nngb']}: Nngb {values['Nngb']:g} is too "
                              f"small in {dim}-D: a particle's own kernel weight already "

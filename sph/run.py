@@ -27,7 +27,7 @@ COLUMNS = {1: ["x", "v"], 2: ["x", "y", "vx", "vy"], 3: ["x", "y", "z", "vx", "v
 PHYSICS_KEYS = ("Gamma", "ArtBulkViscConst", "CourantFac", "Nngb", "MinAlpha",
                 "ViscDecayLength", "ArtBulkCondConst")
 # what a restart must match: the physics, the lattice and the output times
-RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "BegTime", "DtOutput")
+RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "RampWidth", "BegTime", "DtOutput")
 RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc",
                   "DtEntropy", "DivVel", "Alpha", "DtAlpha")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears

@@ -4,18 +4,23 @@ thread independence, and the mode-amplitude diagnostics of sph.khmode.
 The runs are small (Ngrid 48: a 48 x 24 dense lattice and a 36 x 16 light one, 1728
 particles) and go to t = 1, a few seconds each on 2 cores.  kh2 (REDUCEVISC) and kh3
 (REDUCEVISC + AC) differ only in the conduction, so comparing them isolates AC.
+McNally et al. (2012)'s smooth state (kh/kh_mcnally.param, RampWidth) is checked at
+t = 0, and the grid-code reference kh/kh_reference.txt by its format and against the
+paper's numbers (never by running the grid code).
 """
+import importlib.util
 import os
 
 import numpy as np
 import pytest
 
-from conftest import scene_params, write_param
+from conftest import ROOT, scene_params, write_param
 from sph import ics, khmode
 from sph.snapshot import read_snapshot
 
 NGRID = 48
 KH = scene_params("kh/kh2.param", "REDUCEVISC", OutputFileBase="kh", Ngrid=NGRID, MaxTime=1.0)
+KH_PLAIN_OPT = "-DTWO_D_KH -DOMP=2"
 KH2_OPT = "-DTWO_D_KH -DREDUCEVISC -DOMP=2"
 KH3_OPT = "-DTWO_D_KH -DREDUCEVISC -DAC -DOMP=2"
 
@@ -227,3 +232,178 @@ def test_cli_runs_table_and_plot(runs, tmp_path):
     header, cols = read_snapshot(str(table))
     assert len(cols["t"]) == 11 and np.all(cols["M_kh3"] > 0)
     assert png.stat().st_size > 1000
+
+
+# --------------------------------------------------------------- McNally's smooth state
+
+MCNALLY = scene_params("kh/kh_mcnally.param", "TWO_D_KH", Ngrid=64, MaxTime=0.001,
+                       DtOutput=0.001)
+DELTA = MCNALLY["RampWidth"]
+
+
+def _load_script(name):
+    """A benchmark script as a module (its PyClaw import is inside its functions)."""
+    spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, "benchmarks",
+                                                                     name + ".py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_mcnally_profile_and_column_mass():
+    """The ramps of McNally et al. 2012 (their eqs. 1-4): continuous at y = 1/4, 1/2,
+    3/4 and across the periodic edge, rho = 1.5 (the mean of 1 and 2) on the
+    interfaces, 1 and 2 far from them to e^(-10); the column mass is its integral (a
+    central difference of step 1e-6 is exact to ~1e-9 relative: the third derivative
+    of the column mass is rho'' ~ 800, times 1e-12 / 6, plus round-off 1e-16 / 1e-6)."""
+    f = lambda y: ics.mcnally_profile(y, 1.0, 2.0, DELTA)  # noqa: E731
+    for y0 in (0.25, 0.5, 0.75, 1.0):
+        assert f(y0 - 1e-12) == pytest.approx(f(y0 + 1e-12), abs=1e-9)
+    assert f(0.25) == pytest.approx(1.5, rel=1e-12) and f(0.75) == pytest.approx(1.5)
+    assert abs(f(0.0) - 1.0) < 1e-4 and abs(f(0.5) - 2.0) < 1e-4
+    y = np.linspace(0.01, 0.99, 97)
+    slope = (ics.mcnally_column_mass(y + 1e-6, DELTA)
+             - ics.mcnally_column_mass(y - 1e-6, DELTA)) / 2e-6
+    assert np.max(np.abs(slope / f(y) - 1.0)) < 1e-7
+    assert ics.mcnally_column_mass(1.0, DELTA) == pytest.approx(1.5, rel=1e-12)
+
+
+def test_mcnally_ic_equal_masses_rows_velocities():
+    """Equal masses that add up to McNally's mass (1.5); each row of the stretched
+    lattice sits where the column mass is (k + 1/2) m nx (so every strip between rows
+    holds one row's mass), has the same nx x positions, vx = the ramp at its height,
+    vy = 0.01 sin(4 pi x); the pressure is given as 2.5."""
+    ic = ics.kelvin_helmholtz(dict(MCNALLY))
+    pos, vel, mass = ic["pos"], ic["vel"], ic["mass"]
+    assert np.all(mass == mass[0])
+    assert mass.sum() == pytest.approx(1.5, rel=1e-12)
+    rows, nx, m = ics.mcnally_rows(MCNALLY["Ngrid"], DELTA)
+    assert len(pos) == nx * len(rows) and m == mass[0]
+    assert np.allclose(ics.mcnally_column_mass(rows, DELTA),
+                       (np.arange(len(rows)) + 0.5) * m * nx, rtol=0, atol=1e-13)
+    assert np.array_equal(np.unique(pos[:, 1]), np.sort(rows))
+    assert np.array_equal(vel[:, 0], ics.mcnally_profile(pos[:, 1], 0.5, -0.5, DELTA))
+    assert np.allclose(vel[:, 1], 0.01 * np.sin(4 * np.pi * pos[:, 0]), rtol=0, atol=1e-15)
+    assert np.all(ic["P"] == 2.5)
+    # the slides' kh.param has no RampWidth: it stays the sharp scene
+    sharp = scene_params("kh/kh.param", "TWO_D_KH")
+    assert "RampWidth" not in sharp
+    assert np.array_equal(ics.kelvin_helmholtz(sharp)["pos"],
+                          ics.sharp_kelvin_helmholtz(sharp)["pos"])
+
+
+def _binned(y, values, weights, nbins):
+    k = np.minimum((np.mod(y, 1.0) * nbins).astype(int), nbins - 1)
+    return np.bincount(k, weights * values, nbins) / np.bincount(k, weights, nbins)
+
+
+def test_mcnally_initial_snapshot(build, tmp_path):
+    """Snapshot 0 of kh_mcnally.param at Ngrid 64 (3078 particles) against McNally's
+    profile.  The SPH density smooths the ramps over h ~ 0.036 ~ 1.4 Delta: measured
+    rho_SPH / rho(y_i) - 1 of 7.8e-3 rms, 2.4e-2 at most (2.2e-3 and 9e-3 at Ngrid
+    128); bounds 1.5e-2 and 4e-2.  Binned in 16 strips (volume weights m / rho), rho
+    and vx are McNally's strip averages to TOL_RHO and TOL_VX (a strip holds 3-5 rows,
+    so its edges cut rows).  vy is the seed, and P = 2.5 to round-off (the entropy is
+    set from P and the SPH density)."""
+    write_param(str(tmp_path), "kh_mcnally.param", **MCNALLY)
+    result = build(KH_PLAIN_OPT).run("kh_mcnally.param", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    cols = _cols(str(tmp_path / "kh_mcnally_0.txt"))
+    y, rho = cols["y"], cols["rho"]
+    rel = rho / ics.mcnally_profile(y, 1.0, 2.0, DELTA) - 1.0
+    assert np.sqrt(np.mean(rel ** 2)) < 1.5e-2 and np.max(np.abs(rel)) < 4e-2
+    vol = 1.0 / rho
+    fine = (np.arange(16 * 400) + 0.5) / (16 * 400)
+    for name, f1, f2, tol in (("rho", 1.0, 2.0, TOL_RHO), ("vx", 0.5, -0.5, TOL_VX)):
+        strips = ics.mcnally_profile(fine, f1, f2, DELTA).reshape(16, 400).mean(axis=1)
+        got = _binned(y, cols[name], vol, 16)
+        assert np.max(np.abs(got - strips)) < tol, (name, np.max(np.abs(got - strips)))
+    assert np.allclose(cols["vy"], 0.01 * np.sin(4 * np.pi * cols["x"]), rtol=0, atol=1e-15)
+    assert np.max(np.abs(cols["P"] / 2.5 - 1.0)) < 1e-13
+
+
+# --------------------------------------------------------------- grid-code reference
+
+PAPER = {0.1: 0.0090, 0.5: 0.0105, 1.0: 0.047, 1.5: 0.148}  # McNally et al. 2012, Pencil 4096^2
+
+
+def test_reference_file_format_and_settings(tmp_path):
+    """kh/kh_reference.txt is what benchmarks/kh_reference.py writes: its header names
+    the code, solver, limiter, state and the command, and writing its numbers back
+    with the script's own writer and settings gives the same bytes."""
+    path = os.path.join(ROOT, "kh", "kh_reference.txt")
+    ref = khmode.read_reference(path)
+    head = ref["header"]
+    assert head["code"].startswith("PyClaw (clawpack ")
+    assert "Roe" in head["solver"] and "unsplit" in head["solver"]
+    assert head["limiter"] == "MC" and "Delta 0.025" in head["state"]
+    res = [int(n) for n in head["resolutions"].split()]
+    assert res == sorted(ref["M"]) and len(res) >= 2
+    assert np.allclose(ref["t"], np.arange(len(ref["t"])) * 0.05, rtol=0, atol=1e-12)
+    assert ref["t"][-1] == pytest.approx(2.0)
+    script = _load_script("kh_reference")
+    version = head["code"].split("clawpack ")[1].split(")")[0]
+    lines = script.settings("mcnally", res, version)
+    assert all(head[key] == value for key, value in lines)
+    again = script.write_reference(str(tmp_path / "again.txt"), ref["t"], ref["M"], lines)
+    with open(path, "rb") as a, open(again, "rb") as b:
+        assert a.read() == b.read()
+
+
+def test_reference_against_the_paper():
+    """McNally et al. 2012's Pencil-code run at 4096^2: M = 0.0090, 0.0105, 0.047, 0.148
+    at t = 0.1, 0.5, 1, 1.5.  PyClaw (Roe, MC, unsplit) at 128^2 is within 7% of them
+    (the issue's measurement; here 6.0% at t = 1.5); the finer resolutions within
+    TOL_FINE, and M(1), M(1.5) move towards the paper with resolution."""
+    ref = khmode.read_reference(os.path.join(ROOT, "kh", "kh_reference.txt"))
+    t = ref["t"]
+    for n, amp in ref["M"].items():
+        for t0, m0 in PAPER.items():
+            got = amp[np.argmin(np.abs(t - t0))]
+            assert got == pytest.approx(m0, rel=0.07 if n <= 128 else TOL_FINE), (n, t0, got)
+    coarse, fine = min(ref["M"]), max(ref["M"])
+    for t0 in (1.0, 1.5):
+        k = np.argmin(np.abs(t - t0))
+        assert abs(ref["M"][fine][k] - PAPER[t0]) <= abs(ref["M"][coarse][k] - PAPER[t0])
+
+
+def test_reference_state_is_the_ics_state():
+    """The reference script writes McNally's state itself (the reference must not
+    depend on the code it checks); it is the same as sph.ics's, and so is the sharp
+    one."""
+    script = _load_script("kh_reference")
+    y = np.linspace(0.0, 0.999, 1000)
+    x = np.linspace(0.0, 1.0, 1000)
+    rho, vx, vy = script.initial_state("mcnally", x, y)
+    assert np.allclose(rho, ics.mcnally_profile(y, 1.0, 2.0, DELTA), rtol=1e-14)
+    assert np.allclose(vx, ics.mcnally_profile(y, 0.5, -0.5, DELTA), rtol=0, atol=1e-15)
+    assert np.allclose(vy, 0.01 * np.sin(4 * np.pi * x), rtol=0, atol=1e-15)
+    rho, vx, vy = script.initial_state("sharp", x, y)
+    assert np.allclose(vy, ics.kh_seed(x, y), rtol=0, atol=1e-15)
+    assert np.array_equal(rho, np.where(np.abs(y - 0.5) < 0.25, 2.0, 1.0))
+
+
+def test_reference_error():
+    """mean |ln M - ln M_ref| over 0.1 <= t <= 1.5: zero for the reference itself, ln 2
+    for a run twice as large throughout, and the reference interpolated in ln M
+    between its times (a pure exponential is matched to round-off)."""
+    t_ref = np.round(np.arange(0, 2.0001, 0.05), 10)
+    m_ref = 0.01 * np.exp(2.0 * t_ref)
+    assert khmode.reference_error(t_ref, m_ref, t_ref, m_ref) == 0.0
+    assert khmode.reference_error(t_ref, 2 * m_ref, t_ref, m_ref) == pytest.approx(np.log(2))
+    t = np.round(np.arange(0, 1.9, 0.1), 10) + 0.025
+    assert khmode.reference_error(t, 0.01 * np.exp(2.0 * t), t_ref, m_ref) < 1e-12
+    with pytest.raises(khmode.KHError):
+        khmode.reference_error(t_ref[:3], m_ref[:3], t_ref, m_ref)
+
+
+def test_benchmark_error_is_the_chart_error(runs):
+    """The KH error of benchmarks/accuracy_vs_speed.py is khmode.reference_error of the
+    run's M(t) against the finest column of kh/kh_reference.txt: the same function and
+    reference that `python -m sph.khmode --reference` prints and plots."""
+    bench = _load_script("accuracy_vs_speed")
+    paths = khmode.run_snapshots("kh3", os.path.dirname(runs["kh3"][0]))
+    ref = khmode.read_reference(os.path.join(ROOT, "kh", "kh_reference.txt"))
+    t, amp = khmode.amplitude_series(paths)
+    expected = khmode.reference_error(t, amp, *khmode.reference_curve(ref))
+    assert bench.kh_error(paths) == dict(err_mode=expected)
