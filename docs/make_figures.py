@@ -1,10 +1,12 @@
 """Regenerate the figures of the README: the slides' three runs of each scene.
 
-    python docs/make_figures.py [--scene shocktube|kh|sedov|all]
+    python docs/make_figures.py [--scene shocktube|kh|mcnally|sedov|all]
 
 Each run uses the parameter file of the slides with its own build (sph.variants), in
-a temporary folder; the pictures go to docs/<scene>/.  KH at Ngrid 128 to t = 2 takes
-a few minutes on 2 cores, Sedov at Ngrid 32 about a minute.
+a temporary folder; the pictures go to docs/<scene>/ (mcnally: McNally et al.'s
+smooth KH state, kh/kh_mcnally*.param, against kh/kh_reference.txt, into docs/kh/).
+KH at Ngrid 128 to t = 2 takes a few minutes on 2 cores, Sedov at Ngrid 32 about a
+minute.
 """
 import argparse
 import os
@@ -24,6 +26,10 @@ RUNS = {
                   ("shock_ac", "-DONE_D_SHOCKTUBE -DREDUCEVISC -DAC")],
     "kh": [("kh", "-DTWO_D_KH"), ("kh2", "-DTWO_D_KH -DREDUCEVISC"),
            ("kh3", "-DTWO_D_KH -DREDUCEVISC -DAC")],
+    # McNally et al. 2012's smooth state against the grid code (kh/kh_reference.txt)
+    "mcnally": [("kh_mcnally", "-DTWO_D_KH"), ("kh_mcnally2", "-DTWO_D_KH -DREDUCEVISC"),
+                ("kh_mcnally3", "-DTWO_D_KH -DREDUCEVISC -DAC"),
+                ("kh_mcnally_wendland", "-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4")],
     "sedov": [("sedov", "-DTHREE_D_SEDOV"), ("sedov2", "-DTHREE_D_SEDOV -DREDUCEVISC"),
               ("sedov3", "-DTHREE_D_SEDOV -DREDUCEVISC -DAC")],
 }
@@ -35,10 +41,13 @@ def python(*args, cwd):
     subprocess.run([sys.executable, *args], cwd=cwd, env=env, check=True)
 
 
+FOLDER = {"mcnally": "kh"}  # where a figure set's parameter files are
+
+
 def run_scene(scene, work):
     for name, opt in RUNS[scene]:
         build = built(opt + " -DOMP=2", base=os.path.join(ROOT, "benchmarks", ".builds"))
-        shutil.copy(os.path.join(ROOT, scene, name + ".param"), work)
+        shutil.copy(os.path.join(ROOT, FOLDER.get(scene, scene), name + ".param"), work)
         result = build.run(name + ".param", work, timeout=7200)
         if result.returncode != 0:
             raise RuntimeError(result.stderr)
@@ -46,7 +55,7 @@ def run_scene(scene, work):
 
 
 def figures(scene, work):
-    out = os.path.join(ROOT, "docs", scene)
+    out = os.path.join(ROOT, "docs", FOLDER.get(scene, scene))
     os.makedirs(out, exist_ok=True)
     names = [name for name, _ in RUNS[scene]]
     if scene == "shocktube":
@@ -59,6 +68,14 @@ def figures(scene, work):
                "--plot", os.path.join(out, "kh_mode_amplitude.png"),
                "--density", os.path.join(out, "kh_density_128.png"),
                "--pressure", os.path.join(out, "kh_pressure_t1_128.png"), cwd=work)
+    elif scene == "mcnally":
+        python("-m", "sph.khmode", "--runs", *names,
+               "--reference", os.path.join(ROOT, "kh", "kh_reference.txt"),
+               "--table", os.path.join(out, "kh_mcnally_modes.txt"),
+               "--plot", os.path.join(out, "kh_mcnally_modes.png"), cwd=work)
+        python("-m", "sph.khmode", "--runs", names[-1], "--times", "1.5", "2",
+               "--density", os.path.join(out, "kh_mcnally_density.png"),
+               "--reference-density", os.path.join(out, "kh_reference_rho.npz"), cwd=work)
     else:
         python("-m", "sph.plot", *[f"{n}_4.txt" for n in names], "--reference",
                os.path.join(ROOT, "sedov", "sedov_raw"), "--labels", *LABELS,

@@ -99,3 +99,52 @@ def test_central_value(kernel):
         # sigma/h^D: h^D is h*h*h in C and pow() here, a few ulps apart at most
         assert wk[0] == pytest.approx(SIGMA[dim] / h**dim, rel=1e-15)
         assert dwk[0] == 0.0  # the kernel is flat at the centre
+
+
+# ---- -DWENDLAND_C4: the Wendland C4 function (Dehnen & Aly 2012, table 1) ----
+
+WENDLAND_SIGMA = {1: 1.5, 2: 9.0 / np.pi, 3: 495.0 / (32.0 * np.pi)}
+
+
+def reference_wendland(dim, u):
+    """Dehnen & Aly's table 1, written independently of the C code."""
+    a = np.clip(1.0 - u, 0.0, None)
+    if dim == 1:
+        return a ** 5 * (1 + 5 * u + 8 * u ** 2)
+    return a ** 6 * (1 + 6 * u + 35.0 / 3.0 * u ** 2)
+
+
+@pytest.fixture(scope="module", params=[1, 2, 3], ids=["1d", "2d", "3d"])
+def wendland(request, build):
+    opt = BUILDS[request.param].replace(" -DOMP", " -DWENDLAND_C4 -DOMP")
+    module = build(opt).module()
+    assert "WENDLAND_C4" in module.OPTIONS.split()
+    return request.param, module.kernel
+
+
+def test_wendland_formula_normalisation_and_derivative(wendland):
+    """W matches the table to a few ulps of W(0); integrates to 1 (8-point
+    Gauss-Legendre is exact to degree 15: W r^2 has degree 10); dW/dr matches central
+    differences (truncation delta^2 |W'''| / 6 ~ 1e-9 of max |W'|); W(0) = sigma/h^D,
+    W'(0) = 0, and W, W' vanish exactly from u = 1 on."""
+    dim, w = wendland
+    sigma = WENDLAND_SIGMA[dim]
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+    for h in H_VALUES:
+        u = np.linspace(0.0, 1.2, 1201)
+        wk, _ = w(u * h, h)
+        assert np.max(np.abs(wk - sigma / h ** dim * reference_wendland(dim, u))) \
+            <= 1e-14 * sigma / h ** dim
+        r = np.ascontiguousarray(0.5 * h * (nodes + 1.0))
+        total = 0.5 * h * np.sum(weights * w(r, h)[0] * measure(dim, r))
+        assert abs(total - 1.0) <= 1e-13, (dim, h, total)
+        r = np.linspace(0.0, 1.1, 2201)[1:] * h
+        delta = 1e-5 * h
+        fd = (w(r + delta, h)[0] - w(np.abs(r - delta), h)[0]) / (2 * delta)
+        dwk = w(r, h)[1]
+        scale = np.max(np.abs(dwk))
+        assert np.max(np.abs(dwk - fd)) <= 1e-8 * scale, (dim, h)
+        assert np.all(dwk <= 0.0)
+        wk, dwk = w(np.array([0.0, h, 1.5 * h]), h)
+        assert wk[0] == pytest.approx(sigma / h ** dim, rel=1e-15) and dwk[0] == 0.0
+        assert np.all(wk[1:] == 0.0) and np.all(dwk[1:] == 0.0)

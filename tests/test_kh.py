@@ -297,14 +297,18 @@ def _binned(y, values, weights, nbins):
     return np.bincount(k, weights * values, nbins) / np.bincount(k, weights, nbins)
 
 
+TOL_RHO, TOL_VX = 0.03, 0.02  # binned, absolute (see test_mcnally_initial_snapshot)
+
+
 def test_mcnally_initial_snapshot(build, tmp_path):
     """Snapshot 0 of kh_mcnally.param at Ngrid 64 (3078 particles) against McNally's
     profile.  The SPH density smooths the ramps over h ~ 0.036 ~ 1.4 Delta: measured
-    rho_SPH / rho(y_i) - 1 of 7.8e-3 rms, 2.4e-2 at most (2.2e-3 and 9e-3 at Ngrid
+    rho_SPH / rho(y_i) - 1 of 8.1e-3 rms, 2.4e-2 at most (2.7e-3 and 9.1e-3 at Ngrid
     128); bounds 1.5e-2 and 4e-2.  Binned in 16 strips (volume weights m / rho), rho
-    and vx are McNally's strip averages to TOL_RHO and TOL_VX (a strip holds 3-5 rows,
-    so its edges cut rows).  vy is the seed, and P = 2.5 to round-off (the entropy is
-    set from P and the SPH density)."""
+    and vx are McNally's strip averages to 0.019 and 0.010 (measured; 0.006 and 0.009
+    at Ngrid 128: a strip holds 3-4 rows, so its edges cut rows), bounds TOL_RHO and
+    TOL_VX.  vy is the seed, and P = 2.5 to round-off (the entropy is set from P and
+    the SPH density)."""
     write_param(str(tmp_path), "kh_mcnally.param", **MCNALLY)
     result = build(KH_PLAIN_OPT).run("kh_mcnally.param", str(tmp_path))
     assert result.returncode == 0, result.stderr
@@ -325,6 +329,7 @@ def test_mcnally_initial_snapshot(build, tmp_path):
 # --------------------------------------------------------------- grid-code reference
 
 PAPER = {0.1: 0.0090, 0.5: 0.0105, 1.0: 0.047, 1.5: 0.148}  # McNally et al. 2012, Pencil 4096^2
+TOL_FINE = 0.03  # 256^2 and 512^2 against the paper: measured at most 1.2% and 0.9%
 
 
 def test_reference_file_format_and_settings(tmp_path):
@@ -353,8 +358,8 @@ def test_reference_file_format_and_settings(tmp_path):
 def test_reference_against_the_paper():
     """McNally et al. 2012's Pencil-code run at 4096^2: M = 0.0090, 0.0105, 0.047, 0.148
     at t = 0.1, 0.5, 1, 1.5.  PyClaw (Roe, MC, unsplit) at 128^2 is within 7% of them
-    (the issue's measurement; here 6.0% at t = 1.5); the finer resolutions within
-    TOL_FINE, and M(1), M(1.5) move towards the paper with resolution."""
+    (the issue's measurement; here at most 6.0%, at t = 1.5); the finer resolutions
+    within TOL_FINE, and M(1), M(1.5) move towards the paper with resolution."""
     ref = khmode.read_reference(os.path.join(ROOT, "kh", "kh_reference.txt"))
     t = ref["t"]
     for n, amp in ref["M"].items():
