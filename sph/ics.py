@@ -183,8 +183,8 @@ def mcnally_rows(ngrid, delta):
 
     Equal masses m = 2 / Ngrid^2 (as the sharp scene: Ngrid per unit length where
     rho = 2), nx = Ngrid 2^(-1/4) particles in every row (square cells at the geometric
-    mean density sqrt(2); cells are 2^(1/4) : 1 tall where rho = 1, 1 : 2^(1/4) flat
-    where rho = 2), and the rows stretched in y so that each holds the mass of its own
+    mean density sqrt(2); cells are sqrt(2) : 1 tall where rho = 1, 1 : sqrt(2)
+    flat where rho = 2), and the rows stretched in y so that each holds the mass of its own
     strip: row k sits where the column mass is (k + 1/2) m nx."""
     mass = 2.0 / ngrid ** 2
     nx = int(round(ngrid * 2.0 ** -0.25))

@@ -480,8 +480,7 @@ def reference_maps(path, times):
         if key not in fields:
             raise KHError(f"{path} has no density at t = {t:g} (it has "
                           f"{', '.join(sorted(fields))})")
-        n = fields[key].shape[0]
-        row.append((f"grid code {n}$^2$, t = {t:g}", fields[key]))
+        row.append((f"grid code, t = {t:g}", fields[key]))
     return row
 
 
