@@ -7,6 +7,7 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DTHREE_D_SEDOV
 #OPT += -DREDUCEVISC
 #OPT += -DAC
+#OPT += -DWENDLAND_C4     # beyond the slides: Wendland C4 kernel (README)
 
 SYSTYPE = "with_omp"
 #SYSTYPE = "without_omp"
