@@ -436,7 +436,7 @@ BASE_VALUES = dict(OutputFileBase="out", Ngrid="400", Gamma="1.666666666666667",
                    ArtBulkViscConst="1.0", CourantFac="0.25", BegTime="0", MaxTime="0.1",
                    DtOutput="0.01", Nngb="5", MinAlpha="0.1", ViscDecayLength="2.0",
                    ArtBulkCondConst="1.0", LeftDensity="1", LeftPressure="1",
-                   RightDensity="0.25", RightPressure="0.1", BlastEnergy="1")
+                   RightDensity="0.25", RightPressure="0.1", BlastEnergy="1", RampWidth="0.025")
 WEIRD_VALUES = ["", "nan", "NaN", "-nan", "inf", "-inf", "Infinity", "1e400", "-1e400",
                 "1e-400", "1e308", "-1e308", "0", "-0", "-1", "1.5", "0x10", "1,5", "1_0",
                 "1e", ".", "-", "+", "True", "None", "'1'", "1.0.0", "٣", "１", "9" * 5000,
