@@ -5,7 +5,10 @@ given twice or a value of the wrong type is an error naming the file, the line a
 the key.  Keys that belong to an OPT flag are required in builds with that flag and
 rejected, with the flag named, in builds without it.  A few keys are optional and
 default to the course's values: the shock tube states and the Sedov blast energy
-(for stress tests); they too belong to their scene's flag.
+(for stress tests); they too belong to their scene's flag.  One optional key is
+left out when it is missing (default ABSENT), so that the runs of the slides echo
+exactly the parameters they always did: RampWidth, which selects McNally et al.'s
+smooth Kelvin-Helmholtz state.
 """
 from collections import namedtuple
 
@@ -24,6 +27,7 @@ def _within(lo, hi, open_lo=False):
 _any = (lambda v: True, "")
 _STATE = _within(1e-12, 1e12)  # densities, pressures, energies: far from overflow in
                                # any product the run forms of them
+ABSENT = "absent"  # default of an optional key that stays out of the values when missing
 
 KEYS = (
     Key("OutputFileBase", str, None, _any, "base name of the output files"),
@@ -56,6 +60,10 @@ KEYS = (
     Key("RightDensity", float, "ONE_D_SHOCKTUBE", _STATE, "shock tube right rho", 0.25),
     Key("RightPressure", float, "ONE_D_SHOCKTUBE", _STATE, "shock tube right P", 0.1),
     Key("BlastEnergy", float, "THREE_D_SEDOV", _STATE, "Sedov blast energy E", 1.0),
+    # the ramps of the four quarters must fit in them: Delta = 0.025 (McNally et al.)
+    Key("RampWidth", float, "TWO_D_KH", _within(0.0, 0.25), "KH: width Delta of McNally "
+        "et al. (2012)'s smooth ramps, their state (0 or absent: the slides' sharp one)",
+        ABSENT),
 )
 KEYS_BY_NAME = {key.name: key for key in KEYS}
 
@@ -135,7 +143,9 @@ def read_params(path, options):
         values[name], where[name] = value, number
 
     for key in KEYS:
-        if key.name not in values and key.default is not None and key.option in options:
+        if key.name in values or key.default is ABSENT:
+            continue
+        if key.default is not None and key.option in options:
             values[key.name] = key.default
         if key.name not in values and (key.option is None or key.option in options):
             extra = f" (a -D{key.option} build needs it)" if key.option else ""
@@ -146,7 +156,8 @@ def read_params(path, options):
 
 
 # alpha_D sigma_D w(0): the particle's own share of alpha_D h^D rho = m Nngb; a smaller
-# Nngb has no solution h (the constraint is already exceeded at h -> 0)
+# Nngb has no solution h (the constraint is already exceeded at h -> 0); cubic spline
+# and, with -DWENDLAND_C4, Wendland C4 (csrc/kernel.h)
 SELF_NEIGHBOURS = {"ONE_D_SHOCKTUBE": (1, 8.0 / 3.0), "TWO_D_KH": (2, 40.0 / 7.0),
                    "THREE_D_SEDOV": (3, 32.0 / 3.0)}
 # Typos beyond doubt: twenty times the usual Nngb (5, 20, 48), and an Ngrid whose
@@ -154,6 +165,8 @@ SELF_NEIGHBOURS = {"ONE_D_SHOCKTUBE": (1, 8.0 / 3.0), "TWO_D_KH": (2, 40.0 / 7.0
 # memory could not hold.
 MOST_NEIGHBOURS = {1: 100, 2: 500, 3: 1000}
 MOST_NGRID = {1: 10 ** 8, 2: 32768, 3: 1024}
+SELF_NEIGHBOURS_WENDLAND_C4 = {"ONE_D_SHOCKTUBE": (1, 3.0), "TWO_D_KH": (2, 9.0),
+                               "THREE_D_SEDOV": (3, 495.0 / 24.0)}
 MAX_OUTPUTS = 100000
 
 
@@ -166,7 +179,8 @@ def _check_consistency(path, values, where, options):
         raise ParamError(f"{path}, line {where['DtOutput']}: DtOutput {values['DtOutput']:g} "
                          f"asks for {outputs:.3g} snapshots between BegTime and MaxTime "
                          f"(at most {MAX_OUTPUTS}): raise DtOutput")
-    for scene, (dim, least) in SELF_NEIGHBOURS.items():
+    table = SELF_NEIGHBOURS_WENDLAND_C4 if "WENDLAND_C4" in options else SELF_NEIGHBOURS
+    for scene, (dim, least) in table.items():
         if scene not in options:
             continue
         if values["Nngb"] <= least:
