@@ -345,14 +345,15 @@ def run(param_path, restart=None, stream=sys.stdout):
 
 
 def time_bins(sim, npart):
-    """With individual time steps, the share of particles the last step updated and
-    the spread of the bins, for the progress lines; "" with the global step."""
+    """With individual time steps, the share of particles the last step updated, the
+    spread of the bins, the updates and the wake-ups so far, for the progress lines;
+    "" with the global step."""
     bins = sim.time_bins
     if bins is None:
         return ""
-    nactive, lo, hi, _ = bins
+    nactive, lo, hi, woken = bins
     return (f"active {100.0 * nactive / npart:5.1f}% bins {lo}-{hi} "
-            f"updates {sim.updates:.4g}  ")
+            f"updates {sim.updates:.4g} woken {woken}  ")
 
 
 def advance(sim, t_out, start, npart):

@@ -140,6 +140,26 @@ def test_restart_reducevisc_ac_bit_for_bit(build, tmp_path):
     assert np.ptp(cols["alpha"]) > 0
 
 
+# Individual time steps: the bins come with the restart state (every output is a tick
+# where all steps end), and so do the fields a sleeping particle's neighbours read.
+INDIVIDUAL_CASES = {
+    "1d": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", SHOCKTUBE, 5, 10),
+    "2d-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+                   scene_params("kh/kh3.param", "REDUCEVISC AC", Ngrid=32, MaxTime=0.3),
+                   1, 3),
+    "3d": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+           scene_params("sedov/sedov.param", Ngrid=16, MaxTime=0.02), 1, 2),
+}
+
+
+@pytest.mark.parametrize("case", list(INDIVIDUAL_CASES))
+def test_restart_individual_timesteps_bit_for_bit(build, tmp_path, case):
+    opt, values, restart_k, last_k = INDIVIDUAL_CASES[case]
+    full, cut = assert_restart_identical(build(opt), tmp_path, values, restart_k, last_k)
+    log = values["OutputFileBase"] + "_conservation.txt"
+    assert read_bytes(os.path.join(str(full), log)) == read_bytes(os.path.join(str(cut), log))
+
+
 @pytest.fixture(scope="module")
 def finished_tube(build, tmp_path_factory):
     folder = tmp_path_factory.mktemp("finished_tube")

@@ -22,6 +22,10 @@ KH = scene_params("kh/kh3.param", "REDUCEVISC AC", OutputFileBase="kh", Ngrid=96
 SEDOV = scene_params("sedov/sedov3.param", "REDUCEVISC AC", OutputFileBase="sedov",
                      Ngrid=17, MaxTime=0.004, DtOutput=0.002)
 TUBE = dict(SHOCKTUBE, Ngrid=8000, MaxTime=0.01, DtOutput=0.005)
+# individual time steps: the limiter's wake-up marks are written by several threads
+# (an integer maximum), the rest is gather form as with the global step
+SEDOV_PLAIN = scene_params("sedov/sedov.param", OutputFileBase="sedov", Ngrid=17,
+                           MaxTime=0.004, DtOutput=0.002)
 
 CASES = {
     "1d": ("-DONE_D_SHOCKTUBE -DOMP=2", TUBE),
@@ -29,6 +33,10 @@ CASES = {
                             dict(SHOCK_AC, **TUBE)),
     "2d-kh-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DOMP=2", KH),
     "3d-sedov-visc-ac": ("-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2", SEDOV),
+    "1d-individual": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
+    "2d-kh-individual-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+                                 KH),
+    "3d-sedov-individual": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2", SEDOV_PLAIN),
 }
 
 

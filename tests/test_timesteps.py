@@ -1,0 +1,135 @@
+"""Issue 15: individual time steps (-DINDIVIDUAL_TIMESTEPS).
+
+Every particle steps in its own power-of-two bin of DtOutput; outputs are ticks where
+all steps end; a limiter keeps neighbours within two bins and wakes a sleeping particle
+that a fast neighbour reaches.  Here: that the limiter and the wake-ups are what keep
+the Sedov blast right (the same runs without them go wrong), that the solution is the
+global step's, that every output is a synchronisation point, and how well energy and
+momentum are kept.  Thread and restart bit-identity are in test_threads.py and
+test_restart.py.
+"""
+import os
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, SHOCKTUBE, scene_params, write_param
+from sph import compare
+from sph.snapshot import read_snapshot
+from sph.variants import Build
+
+SEDOV_IND = "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2"
+TUBE_IND = "-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2"
+SEDOV = scene_params("sedov/sedov.param", Ngrid=24)
+SEDOV_RAW = os.path.join(ROOT, "sedov", "sedov_raw")
+TIMEBASE = 2 ** 52  # ticks per output interval (csrc/sph.h)
+
+
+@pytest.fixture(scope="module")
+def no_limiter(tmp_path_factory):
+    """The individual-step Sedov build with the limiter off: TIMEBIN_LIMIT 60 lets a
+    particle step 2^60 times longer than its neighbours, so nothing is ever woken."""
+    old = os.environ.get("CFLAGS")
+    os.environ["CFLAGS"] = "-DTIMEBIN_LIMIT=60"
+    try:
+        return Build(SEDOV_IND, base=os.path.join(ROOT, "tests", ".builds", "no-limiter")).ensure()
+    finally:
+        if old is None:
+            del os.environ["CFLAGS"]
+        else:
+            os.environ["CFLAGS"] = old
+
+
+def run_sedov(variant, folder):
+    os.makedirs(folder)
+    write_param(folder, "sedov.param", **SEDOV)
+    result = variant.run("sedov.param", folder)
+    assert result.returncode == 0, result.stderr
+    cols = read_snapshot(os.path.join(folder, "sedov_4.txt"))[1]
+    ref = read_snapshot(SEDOV_RAW)[1]
+    r_s = float(ref["r"][np.argmax(ref["rho"])])
+    errors = compare.radial_errors(cols, ref, r_s, nbins=40)
+    radius = compare.shock_radius_estimates(cols["r"], cols["rho"])
+    log = np.loadtxt(os.path.join(folder, "sedov_conservation.txt"), ndmin=2)
+    last = result.stdout.strip().splitlines()[-1]
+    return dict(errors, half_max=radius["half_max"] / r_s - 1.0, energy=log[-1, -1],
+                woken=int(last.split("woken")[1].split()[0]) if "woken" in last else None)
+
+
+def test_limiter_and_wakeups_keep_the_blast_right(build, no_limiter, tmp_path):
+    """Sedov at 24^3 to t = 0.04.  Without the limiter the blast runs into particles
+    asleep on steps of up to DtOutput and does not feel them in time: measured energy
+    +20%, shock (outer half maximum) +6.5% beyond the exact radius, binned L1(v_r)
+    0.81 and L1(rho) 0.41.  With it (and the wake-ups, of which there are many), the
+    run is the global step's run: measured L1(rho) 0.3385 against 0.3385, L1(P) 1.700
+    against 1.703, L1(v_r) 0.481 against 0.481, shock +2.1% for both, energy +1.6e-3
+    against +6.6e-4.  The thresholds lie between the two; L1 within 10% and the shock
+    radius within 1 percentage point of the global run are issue 15's targets."""
+    global_ = run_sedov(build("-DTHREE_D_SEDOV -DOMP=2"), str(tmp_path / "global"))
+    limited = run_sedov(build(SEDOV_IND), str(tmp_path / "limited"))
+    unlimited = run_sedov(no_limiter, str(tmp_path / "unlimited"))
+    print(f"\nSedov 24^3: global {global_}\n  individual {limited}\n  no limiter {unlimited}")
+    assert limited["woken"] > 0 and unlimited["woken"] == 0
+    for column in ("rho", "P", "vr"):
+        assert abs(limited[column] / global_[column] - 1.0) < 0.10, column
+    assert abs(limited["half_max"] - global_["half_max"]) < 0.01
+    assert abs(limited["energy"]) < 3e-3
+    assert abs(unlimited["energy"]) > 0.05
+    assert unlimited["half_max"] > limited["half_max"] + 0.02
+    assert unlimited["vr"] > 1.3 * limited["vr"]
+
+
+def test_every_output_is_a_synchronisation_point(build):
+    """Between outputs the particles step in several bins, most of them asleep at most
+    ticks; at each output time every step ends: the run's time is the output time
+    exactly, every step begins at its tick TIMEBASE (the next interval's tick 0), and
+    the velocities are synchronised (Vel = VelPred)."""
+    sph = build(SEDOV_IND).module()
+    from sph import run as runmod
+    values = dict(SEDOV, Ngrid=16)
+    particles, given = runmod.make_particles(sph, "THREE_D_SEDOV", values)
+    physics = {k: values[k] for k in runmod.PHYSICS_KEYS if k in values}
+    physics["DtOutput"] = values["DtOutput"]
+    sim = sph.Run(particles, physics, 0.0, given, 1e-12)
+    n = len(particles)
+    for k in (1, 2):
+        t_out = values["DtOutput"] * k
+        fewest = n
+        while sim.time < t_out:
+            sim.evolve(t_out, max_seconds=0.0)  # one tick at a time
+            if sim.time < t_out:
+                fewest = min(fewest, sim.time_bins[0])
+        assert sim.time == t_out
+        assert np.all(particles["TiBegin"] == TIMEBASE)
+        assert np.array_equal(particles["Vel"], particles["VelPred"])
+        nactive, lo, hi, _ = sim.time_bins
+        assert lo < hi and fewest < n // 4, (lo, hi, fewest)
+
+
+def test_shock_tube_energy_and_momentum(build, tmp_path):
+    """The shock tube (Ngrid 400) with individual steps: the L1 errors those of the
+    global step within 10% (measured: rho 8.76e-3 against 8.75e-3, v 1.344e-2 against
+    1.336e-2, P 1.130e-2 against 1.131e-2), and what the method keeps: with
+    individual steps a pair's forces act at different times on its two particles, so
+    neither momentum nor energy is kept to round-off as the global step keeps them
+    (3e-16).  Measured: momentum changes by 2.1e-4 of sum m|v|, energy by 1.4e-4;
+    the tolerances are 10 and 7 times that."""
+    results = {}
+    for name, opt in (("global", "-DONE_D_SHOCKTUBE -DOMP=2"), ("individual", TUBE_IND)):
+        folder = str(tmp_path / name)
+        os.makedirs(folder)
+        write_param(folder, "shocktube.param", **SHOCKTUBE)
+        result = build(opt).run("shocktube.param", folder)
+        assert result.returncode == 0, result.stderr
+        cols = read_snapshot(os.path.join(folder, "shocktube_10.txt"))[1]
+        errors = compare.l1_1d(cols, read_snapshot(os.path.join(ROOT, "shocktube", "solution.txt"))[1])
+        log = np.loadtxt(os.path.join(folder, "shocktube_conservation.txt"), ndmin=2)
+        scale = np.sum(np.abs(cols["v"])) * log[0, 2] / len(cols["v"])  # sum m |v|
+        results[name] = dict(errors, momentum=abs(log[-1, 3] - log[0, 3]) / scale,
+                             energy=abs(log[-1, -1]))
+    print(f"\nshock tube: {results}")
+    for column in ("rho", "v", "P"):
+        assert results["individual"][column] < 1.10 * results["global"][column], column
+    assert results["individual"]["momentum"] < 2e-3
+    assert results["individual"]["energy"] < 1e-3
+    assert results["global"]["momentum"] < 1e-12
