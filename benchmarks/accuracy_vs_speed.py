@@ -24,7 +24,6 @@ import argparse
 import csv
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -50,7 +49,14 @@ from sph.variants import built  # noqa: E402
 RESULTS = os.path.join(ROOT, "benchmarks", "results")
 SPEEDUP_CSV = os.path.join(RESULTS, "speedup.csv")
 BUILD_FOLDER = os.path.join(ROOT, "benchmarks", ".builds")
-OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"), ("REDUCEVISC+AC", " -DREDUCEVISC -DAC"))
+# (name, OPT flags beyond the scene's, which of the scene's parameter files it runs)
+OPTION_SETS = (("plain", "", 0), ("REDUCEVISC", " -DREDUCEVISC", 1),
+               ("REDUCEVISC+AC", " -DREDUCEVISC -DAC", 2),
+               # the same runs with individual time steps (issue 15)
+               ("plain IT", " -DINDIVIDUAL_TIMESTEPS", 0),
+               ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS", 1),
+               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS", 2))
+OPTION_NAMES = [name for name, _, _ in OPTION_SETS]
 
 SCENES = {
     "shocktube": dict(flag="ONE_D_SHOCKTUBE", folder="shocktube",
@@ -74,11 +80,11 @@ KH_REFERENCE = os.path.join(ROOT, "kh", "kh_reference.txt")
 COLUMNS = ("scene", "options", "ngrid", "n", "steps", "updates", "threads", "repeats",
            "wall_s", "wall_min", "wall_max", "cpu_s", "cpu_min", "cpu_max",
            "updates_per_cpu_s", "err_rho", "err_v", "err_P", "err_rshock", "err_rpeak",
-           "peak_ratio", "err_mode")
+           "peak_ratio", "err_mode", "energy_drift")
 
 
 def option_set_flags(name):
-    return dict(OPTION_SETS)[name]
+    return next(flags for o, flags, _ in OPTION_SETS if o == name)
 
 
 def build_for(scene, options):
@@ -86,9 +92,11 @@ def build_for(scene, options):
     return built(opt, base=BUILD_FOLDER)
 
 
-def param_values(scene, options, ngrid):
+def param_values(scene, options, ngrid, name=None):
+    """The scene's parameter file for the option set (or the file `name` of the scene's
+    folder), with the benchmark's changes."""
     spec = SCENES[scene]
-    name = spec["files"][[o for o, _ in OPTION_SETS].index(options)]
+    name = name or spec["files"][next(k for o, _, k in OPTION_SETS if o == options)]
     opts = {spec["flag"]} | set(option_set_flags(options).replace("-D", "").split())
     params = read_params(os.path.join(ROOT, spec["folder"], name + ".param"), opts)
     params.update(spec["changes"], Ngrid=ngrid, OutputFileBase="run")
@@ -97,21 +105,30 @@ def param_values(scene, options, ngrid):
 
 
 def timed_run(build, folder, threads):
-    """Run once; return (wall s, CPU s of the child, steps, particles)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
+    """Run once; return (wall s, CPU s, steps, particles, particle updates, largest
+    resident size in bytes), CPU and size of this run's process alone (os.wait4)."""
     env = build.env(OMP_NUM_THREADS=str(threads))
-    result = subprocess.run([sys.executable, "-m", "sph", "run.param"], cwd=folder,
-                            env=env, capture_output=True, text=True)
+    out, err = (os.path.join(folder, name) for name in ("stdout.txt", "stderr.txt"))
+    start = time.perf_counter()
+    with open(out, "w") as fo, open(err, "w") as fe:
+        proc = subprocess.Popen([sys.executable, "-m", "sph", "run.param"], cwd=folder,
+                                env=env, stdout=fo, stderr=fe)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if result.returncode != 0:
-        raise RuntimeError(f"run failed in {folder}:\n{result.stderr}")
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    last = [line for line in result.stdout.splitlines() if line.startswith("t = ")][-1]
+    with open(out) as fo, open(err) as fe:
+        stdout, stderr = fo.read(), fe.read()
+    if proc.returncode != 0:
+        raise RuntimeError(f"run failed in {folder}:\n{stderr}")
+    cpu = usage.ru_utime + usage.ru_stime
+    last = [line for line in stdout.splitlines() if line.startswith("t = ")][-1]
     steps = int(last.split("step")[1].split()[0])
-    npart = int(result.stdout.split("sph: ")[2].split()[0])
-    return wall, cpu, steps, npart
+    npart = int(stdout.split("sph: ")[2].split()[0])
+    # individual time steps print the updates; with the global step every step
+    # updates every particle (the forces at the start are not counted in either)
+    updates = (int(last.split("updates")[1].split()[0]) if "updates" in last
+               else npart * steps)
+    return wall, cpu, steps, npart, updates, usage.ru_maxrss * 1024
 
 
 def errors(scene, folder, params):
@@ -152,11 +169,13 @@ def measure(scene, options, ngrid, repeats, threads=2):
     with tempfile.TemporaryDirectory(prefix="sphbench_") as folder:
         write_params(os.path.join(folder, "run.param"), params)
         for _ in range(repeats):
-            wall, cpu, steps, npart = timed_run(build, folder, threads)
+            wall, cpu, steps, npart, updates, _ = timed_run(build, folder, threads)
             walls.append(wall)
             cpus.append(cpu)
+        log = np.loadtxt(os.path.join(folder, "run_conservation.txt"), ndmin=2)
         row = dict(scene=scene, options=options, ngrid=ngrid, n=npart, steps=steps,
-                   updates=npart * steps, threads=threads, repeats=repeats,
+                   updates=updates, threads=threads, repeats=repeats,
+                   energy_drift=log[-1, -1],
                    wall_s=statistics.median(walls), wall_min=min(walls), wall_max=max(walls),
                    cpu_s=statistics.median(cpus), cpu_min=min(cpus), cpu_max=max(cpus))
         row["updates_per_cpu_s"] = row["updates"] / row["cpu_s"]
@@ -209,12 +228,14 @@ def chart_lines(rows, x, y, xlabel, ylabel, title, out, label_points=False):
     """A log-log chart with one line per option set (2-thread rows); x and y map a
     row to a number."""
     fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
-    for k, (name, _) in enumerate(OPTION_SETS):
+    for k, (name, _, _) in enumerate(OPTION_SETS):
         pts = [r for r in rows if r["options"] == name and r["threads"] == "2"]
         if not pts:
             continue
         xs, ys = np.array([x(r) for r in pts]), np.array([y(r) for r in pts])
-        ax.loglog(xs, ys, "o-", color=f"C{k}", label=name)
+        # the individual-step set beside its global-step twin: same colour, dashed
+        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=f"C{k % 3}",
+                  label=name)
         for r, xv, yv in zip(pts, xs, ys) if label_points else ():
             ax.annotate(r["ngrid"], (xv, yv), textcoords="offset points", xytext=(4, 4),
                         fontsize=7)
@@ -309,8 +330,7 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="short ladders, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--ngrid", type=int, nargs="+", help="override the ladder")
-    parser.add_argument("--options", nargs="+", choices=[o for o, _ in OPTION_SETS],
-                        default=[o for o, _ in OPTION_SETS])
+    parser.add_argument("--options", nargs="+", choices=OPTION_NAMES, default=OPTION_NAMES)
     parser.add_argument("--no-speedup", action="store_true")
     parser.add_argument("--threads", type=int, default=2,
                         help="threads of the ladder runs (the speed-up runs use 1 and 2)")

@@ -442,8 +442,9 @@ static int close_steps(struct run_state *s, struct particle *P, int npart,
             sick = i;
     }
     s->Woken += woken;
-    return note_bins(s, P, npart, par, lo, hi, collapse) ||
-           report_unhealthy(s, P, npart, sick);
+    /* a NaN or a negative entropy also collapses the step: name the cause first */
+    return report_unhealthy(s, P, npart, sick) ||
+           note_bins(s, P, npart, par, lo, hi, collapse);
 }
 
 /* From one output to the next (or until max_seconds have passed), a tick at a time. */
@@ -542,7 +543,7 @@ int run_init(struct run_state *s, struct particle *P, int npart, const struct pa
     memset(&s->err, 0, sizeof(s->err));
     s->Time = time;
     s->Step = 0;
-    s->Updates = npart;
+    s->Updates = 0; /* the start's forces are not counted: a step's are */
     if (tree_alloc(&s->tree, npart))
         return fail(s, RUN_NO_MEMORY, "out of memory allocating the tree");
     synchronise(P, npart);
@@ -569,9 +570,8 @@ int run_init(struct run_state *s, struct particle *P, int npart, const struct pa
     compute_eos(P, npart, par, &s->tree);
     if (compute_hydro_force(P, npart, par, &s->tree))
         return fail(s, RUN_NO_MEMORY, "out of memory in the neighbour search");
-    if (begin_first_steps(s, P, npart, par))
-        return -1;
-    return check_health(s, P, npart);
+    /* the health first: a NaN would also collapse the first step */
+    return check_health(s, P, npart) || begin_first_steps(s, P, npart, par);
 }
 
 /* Continue from a saved state (a restart) whose accelerations, rates and time step

@@ -358,7 +358,7 @@ struct run_state {
                      the shortest) */
     double DtMin; /* a step below this is a collapse: the run stops */
     long long Step;
-    long long Updates; /* particle updates (density and force) so far */
+    long long Updates; /* particle updates (density and force) in the steps so far */
 #ifdef INDIVIDUAL_TIMESTEPS
     double SegmentStart, SegmentLength; /* the output interval: ticks 0 .. TIMEBASE */
     double Tick;                        /* SegmentLength / TIMEBASE */

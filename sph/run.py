@@ -184,7 +184,7 @@ def read_restart(snapshot, sph, params):
         meta = saved["meta"]
     k, step, time, dt = meta[:4]
     # files of earlier versions have no update count: with the global step it is N steps
-    updates = meta[4] if len(meta) > 4 else len(particles) * (step + 1)
+    updates = meta[4] if len(meta) > 4 else len(particles) * step
     return particles, int(k), int(step), float(time), float(dt), int(updates)
 
 
@@ -353,7 +353,7 @@ def time_bins(sim, npart):
         return ""
     nactive, lo, hi, woken = bins
     return (f"active {100.0 * nactive / npart:5.1f}% bins {lo}-{hi} "
-            f"updates {sim.updates:.4g} woken {woken}  ")
+            f"updates {sim.updates} woken {woken}  ")
 
 
 def advance(sim, t_out, start, npart):

@@ -133,3 +133,18 @@ def test_shock_tube_energy_and_momentum(build, tmp_path):
     assert results["individual"]["momentum"] < 2e-3
     assert results["individual"]["energy"] < 1e-3
     assert results["global"]["momentum"] < 1e-12
+
+
+@pytest.mark.parametrize("change, phrase", [
+    (dict(CourantFac=2.0), "time step collapsed"),
+    (dict(Gamma=1666.666666666667), "check 'a field or the energy is NaN or Inf' failed at step 0"),
+], ids=["CourantFac2", "Gamma1666"])
+def test_stress_cases_stop_with_their_cause(build, tmp_path, change, phrase):
+    """Two of the stress matrix's cases with individual steps: the run stops naming the
+    cause, as with the global step (a NaN also collapses a step: the health check is
+    asked first, so the message names the NaN, not the step)."""
+    write_param(str(tmp_path), "shocktube.param", **dict(SHOCKTUBE, **change))
+    result = build(TUBE_IND).run("shocktube.param", str(tmp_path))
+    assert result.returncode == 1, result.stderr
+    assert "sph: run stopped:" in result.stderr and phrase in result.stderr, result.stderr
+    assert os.path.exists(os.path.join(str(tmp_path), "shocktube_crash.txt"))
