@@ -149,7 +149,7 @@ static void set_density(struct particle *pi, const struct neighbour_sums *s)
 static int store_gather_list(struct tree *t, struct particle *P, int i,
                              const struct ngb_list *list)
 {
-    int n = 0, cap = t->gather_cap, *g = &t->gather[(size_t)i * cap];
+    int n = 0, cap = t->gather_cap, *g = ngb_gather_slot(t, i);
     double h = P[i].Hsml;
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];

@@ -277,7 +277,7 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
              * tree order carry about the same work. */
 #pragma omp for schedule(static)
             for (int i = 0; i < npart; i++) {
-                force_on(&P[i], in, i, &t->gather[(size_t)i * t->gather_cap], t->ngather[i],
+                force_on(&P[i], in, i, t->gather + t->gather_start[i], t->ngather[i],
                          &t->scatter[t->scatter_start[i]],
                          t->scatter_start[i + 1] - t->scatter_start[i], par);
             }

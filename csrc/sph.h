@@ -176,6 +176,7 @@ struct ngb_work {
     struct ngb_ranges group;  /* leaves near the current group */
     struct ngb_ranges single; /* leaves near one particle (re-gathers) */
     struct ngb_list list;
+    int gather_last; /* the last particle whose gather list this thread stored */
     char pad[64]; /* the counts above change all the time: keep each thread's on
                      cache lines of their own, or the threads slow each other down */
 };
@@ -207,24 +208,27 @@ struct tree {
     int *final; /* final index of each top node */
     int final_cap;
     double *xh;  /* positions and h in tree order, as DIM + 1 arrays (see tree.c) */
-    int *order;               /* scratch: particle permutation */
-    struct particle *scratch; /* scratch: reordered particles */
+    int *order;  /* scratch: particle permutation */
     int npart;
     struct ngb_work *work; /* one per thread */
     int nwork;
     /* The density pass keeps each particle's gather list (j != i with r_ij < h_i, in
      * tree order) for the force pass, which adds the one-sided part of the transposed
      * lists (the i that have j inside their h but are outside h_j) instead of walking
-     * the tree again. */
-    int *gather, *ngather; /* gather[i * gather_cap + k], k < ngather[i] */
-    unsigned char *one_sided; /* scratch of the transpose, beside gather: r_ij >= h_j */
+     * the tree again.  Room for gather_cap entries per particle, but each thread packs
+     * its lists one after the other (ngb_gather_slot), so only the pages the lists
+     * fill are ever touched. */
+    int *gather, *ngather;  /* gather[gather_start[i] + k], k < ngather[i] */
+    size_t *gather_start;
     int gather_cap;
     int gather_ok;            /* 0 when a list overflowed: the force walks the tree */
     int *scatter_start, *scatter; /* the transpose, compressed rows */
     int *scatter_count;           /* scratch: per-thread counts for the transpose */
     int scatter_cap;
-    struct density_input *density; /* scratch: the density loop's input */
-    struct hydro_input *hydro;     /* scratch: the force loop's input */
+    /* scratch, one buffer for three uses in turn: the particles' reordering in
+     * tree_build, the density loop's input, the force loop's input */
+    struct density_input *density;
+    struct hydro_input *hydro; /* the same memory as density */
 };
 
 int tree_alloc(struct tree *t, int npart);
@@ -239,6 +243,7 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
 int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int scatter,
                struct ngb_ranges *ranges, struct ngb_list *list);
 int ngb_reserve_gather(struct tree *t, int cap);
+int *ngb_gather_slot(struct tree *t, int i);
 int ngb_transpose(struct tree *t);
 
 /* ---- density.c ---- */

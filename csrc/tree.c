@@ -32,6 +32,9 @@
 #define XH(t, d, j) ((t)->xh[(size_t)(d) * (t)->npart + (j)])
 #define MAX_DEPTH 60
 #define NCHILD (1 << DIM)
+/* The packed inputs of the density and force loops share one buffer (each is dead
+ * once the next is packed), which the reordering of tree_build uses before them. */
+#define PACKED_SIZE MAX(sizeof(struct density_input), sizeof(struct hydro_input))
 
 int tree_alloc(struct tree *t, int npart)
 {
@@ -47,13 +50,12 @@ int tree_alloc(struct tree *t, int npart)
     t->groups = malloc(sizeof(int) * (size_t)(npart + 1));
     t->xh = malloc(sizeof(double) * (DIM + 1) * (size_t)(npart + 1));
     t->order = malloc(sizeof(int) * (size_t)(2 * npart + 1));
-    t->scratch = malloc(sizeof(struct particle) * (size_t)(npart + 1));
     t->work = calloc((size_t)t->nwork, sizeof(struct ngb_work));
     t->parts = calloc((size_t)t->nwork, sizeof(struct node_buffer));
-    t->density = malloc(sizeof(struct density_input) * (size_t)(npart + 1));
-    t->hydro = malloc(sizeof(struct hydro_input) * (size_t)(npart + 1));
-    if (!t->nodes || !t->groups || !t->xh || !t->order || !t->scratch || !t->work ||
-        !t->parts || !t->density || !t->hydro) {
+    t->density = malloc(PACKED_SIZE * (size_t)(npart + 1));
+    t->hydro = (struct hydro_input *)t->density;
+    if (!t->nodes || !t->groups || !t->xh || !t->order || !t->work || !t->parts ||
+        !t->density) {
         tree_free(t);
         return -1;
     }
@@ -78,7 +80,7 @@ void tree_free(struct tree *t)
     free(t->jobs);
     free(t->final);
     free(t->gather);
-    free(t->one_sided);
+    free(t->gather_start);
     free(t->ngather);
     free(t->scatter_start);
     free(t->scatter_count);
@@ -87,9 +89,7 @@ void tree_free(struct tree *t)
     free(t->groups);
     free(t->xh);
     free(t->order);
-    free(t->scratch);
-    free(t->density);
-    free(t->hydro);
+    free(t->density); /* t->hydro shares it */
     memset(t, 0, sizeof(*t));
 }
 
@@ -299,6 +299,40 @@ static int assemble_tree(struct tree *t)
     return 0;
 }
 
+/* The permutation goes through the packed buffer, which holds fewer bytes per particle
+ * than a particle: slab by slab, the same bytes of every particle (a third of them in
+ * 3-D) gathered into it and copied back.  That moves each byte twice, as a copy of
+ * the whole array would, without a second particle array. */
+#define SLAB_WORDS (PACKED_SIZE / sizeof(double))
+#define SLABS ((sizeof(struct particle) / sizeof(double) + SLAB_WORDS - 1) / SLAB_WORDS)
+#define SLAB_SIZE (sizeof(double) * ((sizeof(struct particle) / sizeof(double) + SLABS - 1) / SLABS))
+
+/* Permute the particles into leaf (Morton) order, P[k] = P[order[k]] as it was, and
+ * copy their positions and h into t->xh. */
+static void reorder_particles(struct tree *t, struct particle *P, int npart)
+{
+    char *slab = (char *)t->density;
+    const int *order = t->order;
+#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, npart, slab, order)
+    {
+        for (size_t first = 0; first < sizeof(struct particle); first += SLAB_SIZE) {
+            size_t len = MIN(SLAB_SIZE, sizeof(struct particle) - first);
+#pragma omp for schedule(static)
+            for (int k = 0; k < npart; k++)
+                memcpy(slab + (size_t)k * SLAB_SIZE, (const char *)&P[order[k]] + first, len);
+#pragma omp for schedule(static)
+            for (int i = 0; i < npart; i++)
+                memcpy((char *)&P[i] + first, slab + (size_t)i * SLAB_SIZE, len);
+        }
+#pragma omp for schedule(static)
+        for (int i = 0; i < npart; i++) {
+            for (int d = 0; d < DIM; d++)
+                XH(t, d, i) = P[i].Pos[d];
+            XH(t, DIM, i) = P[i].Hsml;
+        }
+    }
+}
+
 int tree_build(struct tree *t, struct particle *P, int npart)
 {
     double lo[DIM], hi[DIM], centre[DIM], half = 0.0;
@@ -327,21 +361,7 @@ int tree_build(struct tree *t, struct particle *P, int npart)
         build_subtrees(t, P) || assemble_tree(t))
         return -1;
 
-    /* permute the particles into leaf (Morton) order */
-    struct particle *scratch = t->scratch;
-#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, npart, scratch, order)
-    {
-#pragma omp for schedule(static)
-        for (int k = 0; k < npart; k++)
-            scratch[k] = P[order[k]];
-#pragma omp for schedule(static)
-        for (int i = 0; i < npart; i++) {
-            P[i] = scratch[i];
-            for (int d = 0; d < DIM; d++)
-                XH(t, d, i) = P[i].Pos[d];
-            XH(t, DIM, i) = P[i].Hsml;
-        }
-    }
+    reorder_particles(t, P, npart);
     return 0;
 }
 
@@ -483,25 +503,45 @@ int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int s
 }
 
 /* Room for gather lists of `cap` neighbours per particle; allocates only when the
- * capacity grows (the first step, or after a list overflowed). */
+ * capacity grows (the first step, or after a list overflowed).  Called before each
+ * density pass, in which the threads pack their lists afresh.  The room is address
+ * space: malloc leaves its pages untouched, and the lists touch only what they fill. */
 int ngb_reserve_gather(struct tree *t, int cap)
 {
+    for (int w = 0; w < t->nwork; w++)
+        t->work[w].gather_last = -2; /* nobody's predecessor */
     if (cap <= t->gather_cap && t->gather)
         return 0;
     free(t->gather);
-    free(t->one_sided);
     t->gather = malloc(sizeof(int) * (size_t)cap * (size_t)t->npart);
-    t->one_sided = malloc((size_t)cap * (size_t)t->npart);
     if (!t->ngather)
         t->ngather = malloc(sizeof(int) * (size_t)t->npart);
+    if (!t->gather_start)
+        t->gather_start = malloc(sizeof(size_t) * (size_t)t->npart);
     if (!t->scatter_start)
         t->scatter_start = malloc(sizeof(int) * (size_t)(t->npart + 1));
     if (!t->scatter_count)
         t->scatter_count = malloc(sizeof(int) * (size_t)t->nwork * (size_t)t->npart);
-    if (!t->gather || !t->one_sided || !t->ngather || !t->scatter_start || !t->scatter_count)
+    if (!t->gather || !t->ngather || !t->gather_start || !t->scatter_start || !t->scatter_count)
         return -1;
     t->gather_cap = cap;
     return 0;
+}
+
+/* Where particle i's gather list goes, for the thread that stores it (at most
+ * gather_cap entries, and then ngather[i]): right after the list this thread stored
+ * last if that was i - 1's, else at i's own slot i * gather_cap.  A thread so packs
+ * the lists of each run of consecutive particles from the run's first slot on, and
+ * as no list is longer than gather_cap, never reaches the slot of the next run. */
+int *ngb_gather_slot(struct tree *t, int i)
+{
+    struct ngb_work *w = ngb_thread_work(t);
+    size_t at = (size_t)i * (size_t)t->gather_cap;
+    if (w->gather_last == i - 1)
+        at = t->gather_start[i - 1] + (size_t)MIN(t->ngather[i - 1], t->gather_cap);
+    w->gather_last = i;
+    t->gather_start[i] = at;
+    return t->gather + at;
 }
 
 /* Whether j's gather list holds i: r_ij < h_j, decided as density.c decided it (the
@@ -531,12 +571,11 @@ int ngb_transpose(struct tree *t)
     if (reserve((void **)&t->scatter, &t->scatter_cap, total, sizeof(int)))
         return -1;
     /* locals, so that the stores below cannot alias them and force reloads */
-    const int *gather = t->gather, *ngather = t->ngather;
-    int *scatter = t->scatter, *counts = t->scatter_count;
-    unsigned char *one_sided = t->one_sided;
-    size_t cap = (size_t)t->gather_cap;
+    int *gather = t->gather, *scatter = t->scatter, *counts = t->scatter_count;
+    const int *ngather = t->ngather;
+    const size_t *gather_start = t->gather_start;
 #pragma omp parallel if (n > PARALLEL_MIN) default(none) \
-    shared(t, n, start, gather, ngather, scatter, counts, cap, one_sided)
+    shared(t, n, start, gather, gather_start, ngather, scatter, counts)
     {
 #ifdef _OPENMP
         int me = omp_get_thread_num(), nthreads = omp_get_num_threads();
@@ -546,12 +585,15 @@ int ngb_transpose(struct tree *t)
         int lo = (int)((long long)n * me / nthreads), hi = (int)((long long)n * (me + 1) / nthreads);
         int *count = counts + (size_t)me * (size_t)n;
         memset(count, 0, sizeof(int) * (size_t)n);
-        for (int i = lo; i < hi; i++) { /* count, and note which entries for the fill */
-            const int *g = gather + (size_t)i * cap;
-            unsigned char *one = one_sided + (size_t)i * cap;
+        /* count; a one-sided entry j is noted for the fill as ~j (negative), which the
+         * fill turns back: only this thread reads the lists of its block meanwhile */
+        for (int i = lo; i < hi; i++) {
+            int *g = gather + gather_start[i];
             for (int k = 0, m = ngather[i]; k < m; k++) {
-                one[k] = !in_gather_list_of(t, g[k], i);
-                count[g[k]] += one[k];
+                int j = g[k], one = !in_gather_list_of(t, j, i);
+                count[j] += one;
+                if (one)
+                    g[k] = ~j;
             }
         }
 #pragma omp barrier
@@ -570,11 +612,12 @@ int ngb_transpose(struct tree *t)
             start[n] = next;
         }
         for (int i = lo; i < hi; i++) {
-            const int *g = gather + (size_t)i * cap;
-            const unsigned char *one = one_sided + (size_t)i * cap;
+            int *g = gather + gather_start[i];
             for (int k = 0, m = ngather[i]; k < m; k++)
-                if (one[k])
+                if (g[k] < 0) {
+                    g[k] = ~g[k];
                     scatter[count[g[k]]++] = i;
+                }
         }
     }
     return 0;

@@ -124,6 +124,27 @@ def test_neighbours_equal_brute_force(module, scatter):
         assert sum(len(p) for p in plain) < counts.sum()
 
 
+def test_tree_order_moves_whole_particles(module):
+    """The build permutes the particles into tree order through a buffer smaller than
+    a particle, a slab of their bytes at a time (tree.c): afterwards every particle
+    must be whole, byte for byte, whatever its fields hold.  More particles than
+    PARALLEL_MIN, so that the threads share the slabs."""
+    rng = np.random.default_rng(11)
+    n = module.PARALLEL_MIN_PARTICLES + 1000
+    particles = np.zeros(n, dtype=module.particle_dtype())
+    raw = particles.view(np.uint8).reshape(n, -1)
+    raw[:] = rng.integers(0, 256, raw.shape, dtype=np.uint8)
+    lo, size = (module.BOXMIN, module.BOXSIZE) if module.BOXSIZE else (-0.5, 1.0)
+    particles["Pos"] = lo + size * rng.random((n, module.DIMENSION))
+    particles["Hsml"] = 0.01 * size
+    particles["ID"] = rng.permutation(n)
+    before = particles.copy()
+    module.neighbours(particles, np.zeros((1, module.DIMENSION)), np.array([0.1]), False)
+    assert not np.array_equal(particles["ID"], before["ID"])  # it did reorder
+    by_id = np.argsort(particles["ID"]), np.argsort(before["ID"])
+    assert particles[by_id[0]].tobytes() == before[by_id[1]].tobytes()
+
+
 def test_queries_away_from_particles(module):
     """Gather around arbitrary points (not particle positions), with varied radii."""
     rng = np.random.default_rng(7)
