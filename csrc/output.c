@@ -17,6 +17,12 @@
 
 #include "sph.h"
 
+/* Rows from which the threads share them out: a row (a dozen "%.17g") takes a few
+ * microseconds, longer than a particle of the density loop, so the blocks of
+ * ROWS_PER_WRITE rows that sph.snapshot formats at a time are worth sharing
+ * (PARALLEL_MIN is set for the cheap loops over particles). */
+#define FORMAT_PARALLEL_MIN 1024
+
 static size_t format_row(const double *row, int ncol, char *out)
 {
     char *p = out;
@@ -40,7 +46,7 @@ size_t format_rows(const double *data, int nrow, int ncol, char *buf)
 {
     size_t row_cap = format_rows_capacity(1, ncol);
     size_t length = 0;
-#pragma omp parallel if (nrow > PARALLEL_MIN) default(none) \
+#pragma omp parallel if (nrow >= FORMAT_PARALLEL_MIN) default(none) \
     shared(data, nrow, ncol, buf, row_cap, length)
     {
 #ifdef _OPENMP

@@ -14,6 +14,7 @@ import signal
 import sys
 import tempfile
 import time as _time
+import zipfile
 from contextlib import contextmanager
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from . import core, ics
 from .ics import ICError
 from .params import ParamError, read_params
-from .snapshot import atomic_file, read_header, write_snapshot, write_table
+from .snapshot import ROWS_PER_WRITE, atomic_file, read_header, write_snapshot, write_table
 
 COLUMNS = {1: ["x", "v"], 2: ["x", "y", "vx", "vy"], 3: ["x", "y", "z", "vx", "vy", "vz"]}
 PHYSICS_KEYS = ("Gamma", "ArtBulkViscConst", "CourantFac", "Nngb", "MinAlpha",
@@ -103,12 +104,21 @@ def make_particles(sph, scene, params):
     return particles, given
 
 
-def in_id_order(particles):
-    return particles[np.argsort(particles["ID"], kind="stable")]
+def id_order(particles):
+    """The indices that put the particles in ID order, the order of every output."""
+    return np.argsort(particles["ID"], kind="stable")
+
+
+def row_blocks(n):
+    """range(n) in slices of ROWS_PER_WRITE: the outputs hold the rows of one block at
+    a time, never a copy of every particle."""
+    return (slice(first, first + ROWS_PER_WRITE) for first in range(0, n, ROWS_PER_WRITE))
 
 
 def snapshot_columns(p, gamma, dim):
-    """Column names and data of a snapshot of the particles p (in ID order)."""
+    """Column names and data of a snapshot of the particles p (in ID order).  Each
+    row depends on its own particle alone, so blocks of rows give the bits of the
+    whole table."""
     rho, entropy = p["Density"], p["Entropy"]
     pres = entropy * rho ** gamma
     u = pres / ((gamma - 1.0) * rho)
@@ -133,13 +143,26 @@ def restart_path(snapshot):
     return root + ".restart.npz"
 
 
-def write_restart(path, p, k, sim, options):
-    """The state of the particles p (in ID order) after output k, for --restart
-    (temporary file, then rename)."""
-    arrays = {f: p[f] for f in RESTART_FIELDS if f in p.dtype.names}
+def write_restart(path, particles, order, k, sim, options):
+    """The state of the particles after output k, in ID order (particles[order]), for
+    --restart: the archive numpy.savez writes, each field copied into it a block of
+    rows at a time (temporary file, then rename)."""
     meta = np.array([k, sim.step, sim.time, sim.dt])
-    with atomic_file(path, "wb") as f:
-        np.savez(f, meta=meta, options=np.array(options), **arrays)
+    with atomic_file(path, "wb") as f, \
+            zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as archive:
+        for name, value in (("meta", meta), ("options", np.array(options))):
+            with archive.open(name + ".npy", "w", force_zip64=True) as out:
+                np.lib.format.write_array(out, value)
+        for field in RESTART_FIELDS:
+            if field not in particles.dtype.names:
+                continue
+            column = particles[field]
+            with archive.open(field + ".npy", "w", force_zip64=True) as out:
+                np.lib.format.write_array_header_1_0(out, {
+                    "descr": np.lib.format.dtype_to_descr(column.dtype),
+                    "fortran_order": False, "shape": column.shape})
+                for block in row_blocks(len(order)):
+                    out.write(column[order[block]].tobytes())
 
 
 def physics_options(options):
@@ -176,11 +199,19 @@ def read_restart(snapshot, sph, params):
 
 
 def conserved(particles, gamma):
-    """Total mass, momentum (vector) and energy sum m (v^2/2 + u)."""
+    """Total mass, momentum (vector) and energy sum m (v^2/2 + u).  The energies are
+    made a block of particles at a time into one array and then summed whole, which
+    gives the bits of np.sum(m * (v^2/2 + u)) with smaller temporaries (numpy's
+    pairwise sum depends on the array summed, not on how it was filled)."""
     m, v = particles["Mass"], particles["Vel"]
-    u = particles["Entropy"] * particles["Density"] ** (gamma - 1.0) / (gamma - 1.0)
-    energy = np.sum(m * (0.5 * np.sum(v * v, axis=1) + u))
-    return np.sum(m), np.sum(m[:, None] * v, axis=0), energy
+    momentum = np.sum(m[:, None] * v, axis=0)
+    energies = np.empty(len(particles))
+    for block in row_blocks(len(particles)):
+        mb, vb = m[block], v[block]
+        u = particles["Entropy"][block] * particles["Density"][block] ** (gamma - 1.0) \
+            / (gamma - 1.0)
+        energies[block] = mb * (0.5 * np.sum(vb * vb, axis=1) + u)
+    return np.sum(m), momentum, np.sum(energies)
 
 
 class ConservationLog:
@@ -333,12 +364,20 @@ def advance(sim, t_out, start):
 def write_output(particles, k, t_out, sim, sph, params, dim):
     """Snapshot k and its restart file; `sph` is the compiled core."""
     path = f"{params['OutputFileBase']}_{k}.txt"
-    p = in_id_order(particles)  # once, for both files
-    names, data = snapshot_columns(p, params["Gamma"], dim)
-    write_restart(restart_path(path), p, k, sim, sph.OPTIONS)
-    write_snapshot(path, names, data, t_out, sim.step, sph.OPTIONS, params,
-                   format_table=sph.format_table)
+    order = id_order(particles)  # once, for both files
+    write_restart(restart_path(path), particles, order, k, sim, sph.OPTIONS)
+    write_particles(path, particles, order, t_out, sim.step, sph, params, dim)
     return path
+
+
+def write_particles(path, particles, order, time, step, sph, params, dim, extra_header=()):
+    """The snapshot of particles[order], its columns made a block of rows at a time."""
+    gamma = params["Gamma"]
+    names = snapshot_columns(particles[:0], gamma, dim)[0]
+    blocks = (snapshot_columns(particles[order[block]], gamma, dim)[1]
+              for block in row_blocks(len(order)))
+    write_snapshot(path, names, blocks, time, step, sph.OPTIONS, params,
+                   extra_header=extra_header, format_table=sph.format_table)
 
 
 def write_crash(particles, base, sim, start_time, sph, params, dim, err):
@@ -347,9 +386,8 @@ def write_crash(particles, base, sim, start_time, sph, params, dim, err):
     reason = re.sub(r"\s+", " ", str(err))
     time, step = (sim.time, sim.step) if sim else (start_time, 0)
     with np.errstate(all="ignore"):  # the state may hold the NaN that stopped it
-        names, data = snapshot_columns(in_id_order(particles), params["Gamma"], dim)
-        write_snapshot(path, names, data, time, step, sph.OPTIONS, params,
-                       extra_header=[f"crash {reason}"], format_table=sph.format_table)
+        write_particles(path, particles, id_order(particles), time, step, sph, params, dim,
+                        extra_header=[f"crash {reason}"])
     return path
 
 

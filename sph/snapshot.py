@@ -15,6 +15,7 @@ machine where nothing is built.
 """
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
@@ -26,31 +27,37 @@ class SnapshotError(ValueError):
 
 def write_snapshot(path, columns, data, time, step, options, params, extra_header=(),
                    format_table=None):
-    """Write ``data`` (N x ncol array) with ``columns`` names atomically to ``path``.
+    """Write ``data`` with ``columns`` names atomically to ``path``: an N x ncol array,
+    or an iterator of such arrays, blocks of rows written one after the other (so
+    that the whole table need never be in memory).
 
     The file is first written to a temporary file in the same folder and then renamed,
     so a crash or Ctrl-C never leaves a truncated snapshot behind.  ``format_table``,
     when given, is the compiled core's formatter (sph._sph.format_table): the same text
     as numpy.savetxt(fmt="%.17g"), many times faster.
     """
-    data = np.ascontiguousarray(data, dtype=float)
-    if data.ndim != 2 or data.shape[1] != len(columns):
-        raise ValueError(f"data has shape {data.shape}, expected (N, {len(columns)})")
     lines = ["sph snapshot", f"time {time!r}", f"step {step}", f"options {options}"]
     lines += [f"param {key} {value}" for key, value in params.items()]
     lines += list(extra_header)
     lines.append("columns " + " ".join(columns))
     header = "\n".join(lines)
-    if format_table is None:
-        write_table(path, data, header, fmt="%.17g")
-        return
+    blocks = data if isinstance(data, Iterator) else [data]
     with atomic_file(path, "wb") as f:
         f.write(("# " + header.replace("\n", "\n# ") + "\n").encode())
-        for first in range(0, len(data), ROWS_PER_WRITE):
-            f.write(format_table(data[first:first + ROWS_PER_WRITE]))
+        for block in blocks:
+            block = np.ascontiguousarray(block, dtype=float)
+            if block.ndim != 2 or block.shape[1] != len(columns):
+                raise ValueError(f"data has shape {block.shape}, expected (N, {len(columns)})")
+            for first in range(0, len(block), ROWS_PER_WRITE):
+                rows = block[first:first + ROWS_PER_WRITE]
+                if format_table is None:
+                    np.savetxt(f, rows, fmt="%.17g")
+                else:
+                    f.write(format_table(rows))
 
 
-ROWS_PER_WRITE = 1 << 16  # rows formatted at a time: bounds the text held in memory
+# rows formatted at a time: bounds the text held in memory, and (sph.run) the rows
+ROWS_PER_WRITE = 1 << 12
 
 
 @contextmanager

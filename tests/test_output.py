@@ -1,14 +1,21 @@
 """Snapshot text from the C formatter (csrc/output.c) is byte for byte what
-numpy.savetxt(fmt="%.17g") writes, whatever the thread count, and reads back exactly."""
+numpy.savetxt(fmt="%.17g") writes, whatever the thread count, and reads back exactly;
+the snapshots, restart files and sums that sph.run makes a block of rows at a time are
+bit for bit those of the whole arrays at once."""
 import io
 import os
 import subprocess
 import sys
+import types
 
 import numpy as np
+import pytest
 
+from conftest import PLAIN
 from conftest import SEDOV_PLAIN as OPT
-from sph.snapshot import read_snapshot, write_snapshot
+from sph.run import (RESTART_FIELDS, conserved, id_order, snapshot_columns, write_particles,
+                     write_restart)
+from sph.snapshot import ROWS_PER_WRITE, read_snapshot, write_snapshot
 
 
 def awkward_table(nrow, ncol, seed=3):
@@ -61,3 +68,71 @@ def test_snapshot_written_in_c_is_the_numpy_one(build, tmp_path):
     header, columns = read_snapshot(tmp_path / "c.txt")
     assert header["step"] == "17"
     np.testing.assert_array_equal(columns["rho"], table[:, 2])  # %.17g round-trips
+
+
+# ------------------------------------- outputs written a block of rows at a time (sph.run)
+
+GAMMA = 1.666666666666667
+
+
+def random_particles(module, n, seed=5):
+    """Particles in no particular order (IDs shuffled, as in tree order) with fields
+    over several decades, so that any change in rounding shows."""
+    rng = np.random.default_rng(seed)
+    particles = np.zeros(n, dtype=module.particle_dtype())
+    for name in particles.dtype.names:
+        shape = particles[name].shape
+        particles[name] = rng.uniform(0.5, 1.5, shape) * 10.0 ** rng.integers(-6, 6, shape)
+    particles["Vel"] *= rng.choice([-1.0, 1.0], particles["Vel"].shape)
+    particles["ID"] = rng.permutation(n)
+    return particles
+
+
+def test_snapshot_in_blocks_is_the_whole_table(build, tmp_path):
+    """run.write_particles makes and formats the columns a block of ROWS_PER_WRITE rows
+    at a time; the file must be byte for byte the one of the whole table at once."""
+    module = build(OPT).module()
+    particles = random_particles(module, 2 * ROWS_PER_WRITE + 123)
+    order = id_order(particles)
+    params = {"Gamma": GAMMA, "Ngrid": 8}
+    write_particles(str(tmp_path / "blocks.txt"), particles, order, 0.5, 7, module, params, 3)
+    names, data = snapshot_columns(particles[order], GAMMA, 3)
+    write_snapshot(tmp_path / "whole.txt", names, data, 0.5, 7, module.OPTIONS, params,
+                   format_table=module.format_table)
+    assert (tmp_path / "blocks.txt").read_bytes() == (tmp_path / "whole.txt").read_bytes()
+
+
+def test_restart_archive_is_the_savez_one(build, tmp_path):
+    """run.write_restart copies each field into the archive a block of rows at a time;
+    every member must hold the bytes numpy.savez writes for particles[order]."""
+    module = build(OPT).module()
+    particles = random_particles(module, 2 * ROWS_PER_WRITE + 45)
+    order = id_order(particles)
+    sim = types.SimpleNamespace(step=12, time=0.25, dt=1e-3)
+    write_restart(str(tmp_path / "blocks.npz"), particles, order, 3, sim, module.OPTIONS)
+    p = particles[order]
+    np.savez(tmp_path / "whole.npz", meta=np.array([3, sim.step, sim.time, sim.dt]),
+             options=np.array(module.OPTIONS),
+             **{f: p[f] for f in RESTART_FIELDS if f in p.dtype.names})
+    with np.load(tmp_path / "blocks.npz") as blocks, np.load(tmp_path / "whole.npz") as whole:
+        assert sorted(blocks.files) == sorted(whole.files)
+        for name in whole.files:
+            member = name + ".npy"
+            assert blocks.zip.read(member) == whole.zip.read(member), name
+
+
+@pytest.mark.parametrize("opt", [PLAIN, OPT], ids=["1d", "3d"])
+def test_conserved_has_the_bits_of_the_whole_array_sums(build, opt):
+    """run.conserved makes the energies a block of particles at a time; mass, momentum
+    and energy must be bit for bit those of the whole-array expressions (the
+    conservation log is written with every digit)."""
+    module = build(opt).module()
+    particles = random_particles(module, 3 * ROWS_PER_WRITE + 17)
+    m, v = particles["Mass"], particles["Vel"]
+    u = particles["Entropy"] * particles["Density"] ** (GAMMA - 1.0) / (GAMMA - 1.0)
+    expected = (np.sum(m), np.sum(m[:, None] * v, axis=0),
+                np.sum(m * (0.5 * np.sum(v * v, axis=1) + u)))
+    mass, momentum, energy = conserved(particles, GAMMA)
+    assert np.float64(mass).tobytes() == expected[0].tobytes()
+    assert momentum.tobytes() == expected[1].tobytes()
+    assert np.float64(energy).tobytes() == expected[2].tobytes()
