@@ -165,7 +165,7 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
 static int keep_neighbours(struct tree *t, struct particle *P, int i,
                            const struct ngb_list *list)
 {
-    int n = 0, cap = t->gather_cap, *g = &t->gather[(size_t)i * cap];
+    int n = 0, cap = t->gather_cap, *g = ngb_gather_slot(t, i);
     double h = P[i].Hsml;
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
