@@ -8,6 +8,7 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DREDUCEVISC
 #OPT += -DAC
 #OPT += -DWENDLAND_C4     # beyond the slides: Wendland C4 kernel (README)
+#OPT += -DINDIVIDUAL_TIMESTEPS   # beyond the slides: individual time steps (README)
 
 SYSTYPE = "with_omp"
 #SYSTYPE = "without_omp"

@@ -13,8 +13,8 @@ import pytest
 
 from conftest import PLAIN
 from conftest import SEDOV_PLAIN as OPT
-from sph.run import (RESTART_FIELDS, conserved, id_order, snapshot_columns, write_particles,
-                     write_restart)
+from sph.run import (conserved, id_order, restart_fields, snapshot_columns,
+                     write_particles, write_restart)
 from sph.snapshot import ROWS_PER_WRITE, read_snapshot, write_snapshot
 
 
@@ -108,12 +108,11 @@ def test_restart_archive_is_the_savez_one(build, tmp_path):
     module = build(OPT).module()
     particles = random_particles(module, 2 * ROWS_PER_WRITE + 45)
     order = id_order(particles)
-    sim = types.SimpleNamespace(step=12, time=0.25, dt=1e-3)
+    sim = types.SimpleNamespace(step=12, time=0.25, dt=1e-3, updates=5000)
     write_restart(str(tmp_path / "blocks.npz"), particles, order, 3, sim, module.OPTIONS)
     p = particles[order]
-    np.savez(tmp_path / "whole.npz", meta=np.array([3, sim.step, sim.time, sim.dt]),
-             options=np.array(module.OPTIONS),
-             **{f: p[f] for f in RESTART_FIELDS if f in p.dtype.names})
+    np.savez(tmp_path / "whole.npz", meta=np.array([3, sim.step, sim.time, sim.dt, sim.updates]),
+             options=np.array(module.OPTIONS), **{f: p[f] for f in restart_fields(p.dtype)})
     with np.load(tmp_path / "blocks.npz") as blocks, np.load(tmp_path / "whole.npz") as whole:
         assert sorted(blocks.files) == sorted(whole.files)
         for name in whole.files:
