@@ -1,7 +1,8 @@
 """Individual time steps against the global step (issue 15).
 
     python benchmarks/timesteps.py [--part sedov scaling tube kh big] [--repeats 3]
-                                   [--big-repeats 1]
+                                   [--big-repeats 1] [--sets plain REDUCEVISC ...]
+                                   [--sedov-ngrid 32 64] [--scaling-ngrid 16 24 ...]
 
 Every run is the slides' parameter file (sph.variants builds, the CLI as a user runs
 it, snapshots included), on 1 thread, and is measured as a whole process: CPU seconds
@@ -94,8 +95,8 @@ def mode_amplitudes(folder, params):
 
 def part_sedov(args):
     rows = []
-    for ngrid in (32, 64):
-        for pair in PAIRS:
+    for ngrid in args.sedov_ngrid:
+        for pair in (p for p in PAIRS if p[0] in args.sets):
             for options in pair:
                 big = ngrid >= BIG_NGRID and not options.endswith(" IT")
                 rows.append(run("sedov", "sedov", options, ngrid,
@@ -105,7 +106,7 @@ def part_sedov(args):
 
 def part_scaling(args):
     rows = []
-    for ngrid in SCALING_NGRID:
+    for ngrid in args.scaling_ngrid:
         for options in PAIRS[0]:
             big = ngrid > BIG_NGRID or (ngrid == BIG_NGRID and options == "plain")
             rows.append(run("scaling", "sedov", options, ngrid,
@@ -172,6 +173,11 @@ def main(argv=None):
     parser.add_argument("--part", nargs="+", choices=list(PARTS), default=list(PARTS))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--big-repeats", type=int, default=1)
+    parser.add_argument("--sets", nargs="+", choices=[p[0] for p in PAIRS],
+                        default=[p[0] for p in PAIRS],
+                        help="the option sets of the sedov part (each with and without IT)")
+    parser.add_argument("--sedov-ngrid", nargs="+", type=int, default=[32, 64])
+    parser.add_argument("--scaling-ngrid", nargs="+", type=int, default=list(SCALING_NGRID))
     args = parser.parse_args(argv)
     os.makedirs(bench.RESULTS, exist_ok=True)
     print(f"load average before {os.getloadavg()[0]:.2f}", flush=True)
