@@ -41,9 +41,11 @@ run: deps build
 		--out shocktube/shocktube_10.png
 	$(PYTHON) -m sph.compare shocktube/shocktube_10.txt shocktube/solution.txt
 
-# The test suite builds the variants it needs in its own folders (tests/.builds).
+# The test suite builds the variants it needs in its own folders (tests/.builds); its
+# files are spread over one pytest-xdist worker per core (each file on one worker, so
+# its module fixtures are made once).
 test: test-deps
-	$(PYTHON) -m pytest -q tests
+	$(PYTHON) -m pytest -q -n auto --dist loadfile tests
 
 # Regenerate the exact reference solutions.
 solutions:

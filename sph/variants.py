@@ -7,6 +7,8 @@ several option sets can be used side by side.
     b = Build("-DTHREE_D_SEDOV -DREDUCEVISC -DOMP=2", base="tests/.builds").ensure()
     b.run("sedov2.param", cwd="somewhere")    # python -m sph with that build
 """
+import fcntl
+import filecmp
 import functools
 import hashlib
 import importlib.util
@@ -24,6 +26,15 @@ def built(opt, systype="with_omp", base=os.path.join(ROOT, "tests", ".builds")):
     return Build(opt, systype, base).ensure()
 
 
+def refresh(source, target):
+    """Make target a copy of source, through a temporary file and a rename."""
+    if os.path.exists(target) and filecmp.cmp(source, target, shallow=False):
+        return
+    temporary = f"{target}.{os.getpid()}.tmp"
+    shutil.copy2(source, temporary)
+    os.replace(temporary, target)
+
+
 class Build:
     def __init__(self, opt, systype="with_omp", base=os.path.join(ROOT, "tests", ".builds")):
         self.opt = opt
@@ -39,13 +50,20 @@ class Build:
         return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
 
     def ensure(self):
-        result = self.compile()
-        if result.returncode != 0:
-            raise RuntimeError(f"build with OPT='{self.opt}' failed:\n{result.stderr}")
-        # the build copies sph/*.py; refresh them so the tests run the current sources
-        for name in os.listdir(os.path.join(ROOT, "sph")):
-            if name.endswith(".py"):
-                shutil.copy2(os.path.join(ROOT, "sph", name), os.path.join(self.lib, "sph"))
+        """Compile (if anything changed) and refresh the Python sources.  Several
+        processes may ensure the same build at once (the test suite's pytest-xdist
+        workers): a lock makes them take turns, and a source is replaced by a rename,
+        so a run that is importing it never reads half a file."""
+        os.makedirs(os.path.dirname(self.base), exist_ok=True)
+        with open(self.base + ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            result = self.compile()
+            if result.returncode != 0:
+                raise RuntimeError(f"build with OPT='{self.opt}' failed:\n{result.stderr}")
+            # the build copies sph/*.py; refresh them so the tests run the current sources
+            for name in os.listdir(os.path.join(ROOT, "sph")):
+                if name.endswith(".py"):
+                    refresh(os.path.join(ROOT, "sph", name), os.path.join(self.lib, "sph", name))
         return self
 
     def env(self, **extra):
