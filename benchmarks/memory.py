@@ -30,7 +30,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
-from accuracy_vs_speed import (OPTION_SETS, RESULTS, build_for, merge_csv,  # noqa: E402
+from accuracy_vs_speed import (OPTION_NAMES, RESULTS, build_for, merge_csv,  # noqa: E402
                                param_values)
 from sph.params import write_params  # noqa: E402
 
@@ -110,7 +110,7 @@ def main(argv=None):
     parser.add_argument("--max-time", type=float, default=0.002)
     parser.add_argument("--dt-output", type=float, default=0.001)
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--options", choices=[o for o, _ in OPTION_SETS], default="plain")
+    parser.add_argument("--options", choices=OPTION_NAMES, default="plain")
     args = parser.parse_args(argv)
     build = build_for("sedov", args.options)
     base = baselines(build, args.threads)

@@ -183,9 +183,9 @@ def main(argv=None):
     print(f"load average before {os.getloadavg()[0]:.2f}", flush=True)
     for part in args.part:
         bench.merge_csv(CSV, PARTS[part](args), COLUMNS,
-                                 key=lambda r: (r["part"], r["options"], str(r["ngrid"])),
-                                 order=lambda r: (list(PARTS).index(r["part"]), r["options"],
-                                                  int(r["ngrid"])))
+                        key=lambda r: (r["part"], r["options"], str(r["ngrid"])),
+                        order=lambda r: (list(PARTS).index(r["part"]), r["options"],
+                                         int(r["ngrid"])))
     out = chart_scaling(bench.read_csv(CSV))
     if out:
         print("wrote", out)
