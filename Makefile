@@ -7,6 +7,7 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DTHREE_D_SEDOV
 #OPT += -DREDUCEVISC
 #OPT += -DAC
+#OPT += -DGSPH          # Godunov SPH (Inutsuka 2002); not with REDUCEVISC or AC
 
 SYSTYPE = "with_omp"
 #SYSTYPE = "without_omp"

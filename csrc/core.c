@@ -23,6 +23,9 @@ const char *build_options(void)
 #ifdef AC
         " AC"
 #endif
+#ifdef GSPH
+        " GSPH"
+#endif
 #ifdef _OPENMP
         " SYSTYPE=with_omp OMP=" STR(OMP)
 #else
@@ -60,7 +63,9 @@ int set_param(struct params *par, const char *name, double value)
         return 1;                                                                        \
     }
     PARAM(Gamma)
+#ifndef GSPH
     PARAM(ArtBulkViscConst)
+#endif
     PARAM(CourantFac)
     PARAM(Nngb)
 #ifdef REDUCEVISC

@@ -10,6 +10,9 @@
  * plus, with AC, Price (2008) conduction  du_i/dt = sum_j m_j/rhobar_ij alpha_c v_sig^u
  * (u_i - u_j) rhat_ij . grad_i Wbar_ij,  v_sig^u = sqrt(|P_i - P_j| / rhobar_ij).
  *
+ * With -DGSPH the pairs are Godunov SPH's instead (gsph.h): the loop, the blocks of
+ * neighbours and the lane sums below are the same.
+ *
  * Gather form: the loop over i writes only particle i, so results do not depend on the
  * thread count.  Each pair term is the same expression seen from i and from j with
  * opposite sign, so momentum is conserved to round-off.
@@ -37,6 +40,27 @@
 #define LANES 8
 #endif
 
+static double lane_sum(const double x[LANES])
+{
+    double sum = 0.0;
+    for (int l = 0; l < LANES; l++)
+        sum += x[l];
+    return sum;
+}
+
+static double lane_max(const double x[LANES])
+{
+    double most = x[0];
+    for (int l = 1; l < LANES; l++)
+        most = MAX(most, x[l]);
+    return most;
+}
+
+/* The scheme's pieces of the loop: what a block of neighbours holds, the pair
+ * arithmetic, what a particle sums and its rates at the end. */
+#ifdef GSPH
+#include "gsph.h" /* Godunov SPH (Inutsuka 2002) */
+#else
 /* LANES neighbours j of particle i; lanes past the last neighbour repeat it with
  * zero mass, which adds nothing to any sum. */
 struct neighbour_block {
@@ -182,21 +206,32 @@ static void start_sums(struct pair_sums *s, const struct hydro_input *pi)
     }
 }
 
-static double lane_sum(const double x[LANES])
+/* Particle i's rates from its lane sums. */
+static void finish_rates(struct particle *p, const struct pair_sums *s, const struct params *par)
 {
-    double sum = 0.0;
-    for (int l = 0; l < LANES; l++)
-        sum += x[l];
-    return sum;
+    double gm1 = par->Gamma - 1.0;
+    for (int d = 0; d < DIM; d++)
+        p->Acc[d] = lane_sum(s->acc[d]);
+    double rho_gm1 = pow(p->Density, gm1);
+    /* dA = (gamma-1)/rho^(gamma-1) du */
+    p->DtEntropy = 0.5 * gm1 / rho_gm1 * lane_sum(s->dt_entropy);
+#ifdef AC
+    p->DtEntropy += lane_sum(s->du_cond) / rho_gm1; /* du_cond carries its (gamma-1) */
+#endif
+    p->MaxSignalVel = lane_max(s->vsig_max);
+#ifdef REDUCEVISC
+    p->DtAlpha = alpha_rate(p, par);
+#endif
 }
 
-static double lane_max(const double x[LANES])
+/* Standard SPH's pairs read nothing that needs the neighbours' packed inputs. */
+static inline int complete_inputs(const struct particle *P, struct hydro_input *in, int npart,
+                                  const struct tree *t, struct ngb_work *w)
 {
-    double most = x[0];
-    for (int l = 1; l < LANES; l++)
-        most = MAX(most, x[l]);
-    return most;
+    (void)P, (void)in, (void)npart, (void)t, (void)w;
+    return 0;
 }
+#endif /* GSPH */
 
 /* The indices of block k (neighbours k .. k + m - 1) of the gather list followed by
  * the one-sided list: a pointer into one of them, or, for the block where the gather
@@ -229,19 +264,7 @@ static void force_on(struct particle *p, const struct hydro_input *in, int i,
         load_block(in, &in[i], block_indices(gather, ngather, scatter, k, m, stitch), m, &b);
         add_block(&in[i], &b, par, &s);
     }
-    double gm1 = par->Gamma - 1.0;
-    for (int d = 0; d < DIM; d++)
-        p->Acc[d] = lane_sum(s.acc[d]);
-    double rho_gm1 = pow(p->Density, gm1);
-    /* dA = (gamma-1)/rho^(gamma-1) du */
-    p->DtEntropy = 0.5 * gm1 / rho_gm1 * lane_sum(s.dt_entropy);
-#ifdef AC
-    p->DtEntropy += lane_sum(s.du_cond) / rho_gm1; /* du_cond carries its (gamma-1) */
-#endif
-    p->MaxSignalVel = lane_max(s.vsig_max);
-#ifdef REDUCEVISC
-    p->DtAlpha = alpha_rate(p, par);
-#endif
+    finish_rates(p, &s, par);
 }
 
 /* Remove particle i from its own neighbour list (the tree walk finds it too). */
@@ -269,6 +292,8 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
             pack_hydro_input(&in[i], &P[i]);
+        if (complete_inputs(P, in, npart, t, w))
+            nomem = 1;
         if (t->gather_ok) {
             /* static, as the packing: each thread takes the half of the particles (in
              * tree order) that it packed, so most of what it reads is in its own cache.

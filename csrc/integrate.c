@@ -11,6 +11,16 @@
 
 #include "sph.h"
 
+/* What the messages of a run gone unstable add about the viscosity: GSPH builds have
+ * none. */
+#ifdef GSPH
+#define WEAK_VISCOSITY ""
+#define RAISE_VISCOSITY ""
+#else
+#define WEAK_VISCOSITY " or the viscosity too weak"
+#define RAISE_VISCOSITY " or raise ArtBulkViscConst"
+#endif
+
 static double wall_seconds(void)
 {
     struct timespec ts;
@@ -148,8 +158,8 @@ static int check_health(struct run_state *s, const struct particle *P, int npart
               "parameter file";
     } else if (!finite_particle(p)) {
         check = "a field is NaN or Inf";
-        fix = "the step was too long or the viscosity too weak for this flow: lower "
-              "CourantFac or raise ArtBulkViscConst";
+        fix = "the step was too long" WEAK_VISCOSITY " for this flow: lower CourantFac"
+              RAISE_VISCOSITY;
     } else if (!(p->Density > 0.0)) {
         check = "density > 0";
         fix = "check the initial conditions and Nngb";
@@ -228,7 +238,7 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
             char msg[256];
             snprintf(msg, sizeof(msg),
                      "the time step collapsed to %g (below %g) at step %lld, t = %.10g; "
-                     "lower CourantFac or raise ArtBulkViscConst",
+                     "lower CourantFac" RAISE_VISCOSITY,
                      s->Dt, s->DtMin, s->Step, s->Time);
             return fail(s, RUN_TIMESTEP_COLLAPSE, msg);
         }

@@ -4,7 +4,9 @@
  * The OPT flags of the Makefile arrive here as preprocessor macros.  Exactly one scene
  * flag chooses the dimension; PERIODIC=L makes the box periodic with side L (the
  * Kelvin-Helmholtz scene is periodic in a unit box by itself).  Options that are off
- * cost nothing: REDUCEVISC adds the alpha fields only when it is on.
+ * cost nothing: REDUCEVISC adds the alpha fields only when it is on.  GSPH replaces
+ * the standard pair force by Godunov SPH's (gsph.h), which has no artificial
+ * viscosity: REDUCEVISC and AC do not combine with it.
  */
 #ifndef SPH_H
 #define SPH_H
@@ -27,6 +29,10 @@
 #else
 #define DIM 3
 #define SCENE_NAME "THREE_D_SEDOV"
+#endif
+
+#if defined(GSPH) && (defined(REDUCEVISC) || defined(AC))
+#error "GSPH has no artificial viscosity: REDUCEVISC and AC do not combine with it"
 #endif
 
 #ifndef OMP
@@ -74,7 +80,9 @@ struct particle {
 /* Run-time parameters (from the parameter file), in code units. */
 struct params {
     double Gamma;
+#ifndef GSPH
     double ArtBulkViscConst;
+#endif
     double CourantFac;
     double Nngb;
 #ifdef REDUCEVISC
@@ -150,23 +158,37 @@ struct density_input {
     double Mass;
 };
 
+#ifdef GSPH
+/* The symmetric velocity gradient (dv_a/dx_b + dv_b/dx_a)/2 by its distinct
+ * components: xx (1-D); xx yy xy (2-D); xx yy zz xy xz yz (3-D). */
+#define NSHEAR (DIM * (DIM + 1) / 2)
+#endif
+
 /* What the force loop reads of a particle, packed in tree order so that the
  * neighbours of a particle are a few cache lines, with the per-particle divisions
- * done once (hydro.c). */
+ * done once (hydro.c, gsph.h). */
 struct hydro_input {
     double Pos[DIM];
     double VelPred[DIM];
     double Hinv;     /* 1 / h */
     double DwNorm;   /* dW/dr = DwNorm w'(r/h) */
+#ifdef GSPH
+    double ForceNorm;    /* f DwNorm */
+    double VolumeSpread; /* l^2 of the specific-volume interpolation */
+    double GradDensity[DIM], GradPressure[DIM], Shear[NSHEAR];
+#else
     double PresTerm; /* f P / rho^2 */
+#endif
     double Density;
     double SoundSpeed;
+#ifndef GSPH
     double Balsara;
+#endif
     double Mass;
 #ifdef REDUCEVISC
     double AlphaPred;
 #endif
-#ifdef AC
+#if defined(AC) || defined(GSPH)
     double Pressure;
 #endif
 };

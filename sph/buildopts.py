@@ -7,13 +7,16 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC")
+SWITCHES = ("REDUCEVISC", "AC", "GSPH")
+# GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
+NOT_WITH_GSPH = ("REDUCEVISC", "AC")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
           "OMP": "a positive number of threads, e.g. -DOMP=2"}
 SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
-           "-DREDUCEVISC, -DAC, -DPERIODIC=<box size>, -DOMP=<threads>")
+           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), "
+           "-DPERIODIC=<box size>, -DOMP=<threads>")
 
 
 class OptError(ValueError):
@@ -62,6 +65,13 @@ def parse_opt(opt):
         raise OptError(f"OPT must switch on exactly one scene flag (found {which}): "
                        "uncomment one of -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV "
                        "in the Makefile")
+    clash = [name for name in NOT_WITH_GSPH if "GSPH" in flags and name in flags]
+    if clash:
+        raise OptError(f"OPT flag -DGSPH does not combine with "
+                       f"{' and '.join('-D' + name for name in clash)}: Godunov SPH has no "
+                       "artificial viscosity or conduction to tune; in the Makefile comment "
+                       "out 'OPT += -DGSPH' or "
+                       + " and ".join(f"'OPT += -D{name}'" for name in clash))
     return flags
 
 

@@ -3,13 +3,17 @@
 One table of keys (GADGET-2 style strictness): a missing key, an unknown key, a key
 given twice or a value of the wrong type is an error naming the file, the line and
 the key.  Keys that belong to an OPT flag are required in builds with that flag and
-rejected, with the flag named, in builds without it.  A few keys are optional and
-default to the course's values: the shock tube states and the Sedov blast energy
-(for stress tests); they too belong to their scene's flag.
+rejected, with the flag named, in builds without it; a key that a flag makes
+meaningless (ArtBulkViscConst with GSPH) is rejected in builds with that flag.  A few
+keys are optional and default to the course's values: the shock tube states and the
+Sedov blast energy (for stress tests); they too belong to their scene's flag.
 """
 from collections import namedtuple
 
-Key = namedtuple("Key", "name kind option check help default", defaults=(None,))
+Key = namedtuple("Key", "name kind option check help default not_with",
+                 defaults=(None, None))
+# why a key does not apply to a build with the flag of its `not_with`
+NOT_WITH_REASON = {"GSPH": "Godunov SPH has no artificial viscosity"}
 
 _positive = (lambda v: v > 0, "must be > 0")
 _nonnegative = (lambda v: v >= 0, "must be >= 0")
@@ -20,7 +24,8 @@ KEYS = (
     Key("Ngrid", int, None, (lambda v: v >= 2, "must be >= 2"),
         "particles per unit length (in the denser state)"),
     Key("Gamma", float, None, (lambda v: v > 1, "must be > 1"), "adiabatic index"),
-    Key("ArtBulkViscConst", float, None, _nonnegative, "artificial viscosity alpha"),
+    Key("ArtBulkViscConst", float, None, _nonnegative, "artificial viscosity alpha",
+        not_with="GSPH"),
     Key("CourantFac", float, None, _positive, "Courant factor of the time step"),
     Key("BegTime", float, None, _any, "start time"),
     Key("MaxTime", float, None, _any, "end time"),
@@ -39,6 +44,11 @@ KEYS = (
     Key("BlastEnergy", float, "THREE_D_SEDOV", _positive, "Sedov blast energy E", 1.0),
 )
 KEYS_BY_NAME = {key.name: key for key in KEYS}
+
+
+def applies(key, options):
+    """Whether a build with the OPT names `options` takes the key."""
+    return (key.option is None or key.option in options) and key.not_with not in options
 
 
 class ParamError(ValueError):
@@ -105,6 +115,11 @@ def read_params(path, options):
             raise ParamError(f"{here}: key '{name}' needs a build with -D{key.option}: "
                              f"uncomment 'OPT += -D{key.option}' in the Makefile and run "
                              "make, or remove the line")
+        if key.not_with in options:
+            raise ParamError(f"{here}: key '{name}' does not apply to a -D{key.not_with} "
+                             f"build ({NOT_WITH_REASON[key.not_with]}): remove the line, "
+                             f"or comment out 'OPT += -D{key.not_with}' in the Makefile "
+                             "and run make")
         try:
             value = _convert(text_value, key.kind)
         except ValueError:
@@ -118,7 +133,7 @@ def read_params(path, options):
     for key in KEYS:
         if key.name not in values and key.default is not None and key.option in options:
             values[key.name] = key.default
-        if key.name not in values and (key.option is None or key.option in options):
+        if key.name not in values and applies(key, options):
             extra = f" (a -D{key.option} build needs it)" if key.option else ""
             raise ParamError(f"{path}: key '{key.name}' is missing{extra}: add a line "
                              f"'{key.name} <value>' ({key.help})")
