@@ -12,13 +12,17 @@
 #include "sph.h"
 
 /* What the messages of a run gone unstable add about the viscosity: GSPH builds have
- * none. */
+ * none, and there the entropy limit of the step (timestep.c) can shrink it too. */
 #ifdef GSPH
 #define WEAK_VISCOSITY ""
 #define RAISE_VISCOSITY ""
+#define DRAINED_ENTROPY "; a particle expanding into near vacuum (a free end, a lone " \
+                        "particle), whose entropy Godunov SPH's pair work drains, shrinks " \
+                        "the step as well: add particles there or use a periodic box"
 #else
 #define WEAK_VISCOSITY " or the viscosity too weak"
 #define RAISE_VISCOSITY " or raise ArtBulkViscConst"
+#define DRAINED_ENTROPY ""
 #endif
 
 static double wall_seconds(void)
@@ -169,7 +173,7 @@ static int check_health(struct run_state *s, const struct particle *P, int npart
         fix = "artificial conduction removed more heat than the particle had: lower "
               "ArtBulkCondConst or CourantFac";
 #else
-        fix = "lower CourantFac";
+        fix = "lower CourantFac" DRAINED_ENTROPY;
 #endif
     }
     s->err.code = RUN_UNPHYSICAL;
@@ -235,10 +239,10 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
     double start = wall_seconds();
     while (s->Time < t_end) {
         if (!(s->Dt >= s->DtMin)) {
-            char msg[256];
+            char msg[512];
             snprintf(msg, sizeof(msg),
                      "the time step collapsed to %g (below %g) at step %lld, t = %.10g; "
-                     "lower CourantFac" RAISE_VISCOSITY,
+                     "lower CourantFac" RAISE_VISCOSITY DRAINED_ENTROPY,
                      s->Dt, s->DtMin, s->Step, s->Time);
             return fail(s, RUN_TIMESTEP_COLLAPSE, msg);
         }
