@@ -157,8 +157,10 @@ static inline struct riemann_side_state side_state(double rho, double u, double 
     return s;
 }
 
-/* The pairs (i, j) of one block, j != i (r > 0).  The Riemann problem is solved in
- * i's frame (v_i . e = 0): a uniform motion of the gas changes no bit of it. */
+/* The pairs (i, j) of one block, j != i (r > 0).  The Riemann problem is solved in the
+ * pair's frame, where j moves at -w/2 and i at +w/2 along e: seen from j it is the
+ * mirror image, bit for bit, so p* is the same from both sides and the pair's forces
+ * cancel exactly; and a uniform motion of the gas changes no bit of it. */
 static void add_block(const struct hydro_input *pi, const struct neighbour_block *b,
                       const struct params *par, struct pair_sums *s)
 {
@@ -187,13 +189,13 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
             half = 0.0; /* a shock between them: first order */
         else if (v_i * v_j < 0.0)
             v_i = v_j = 0.0;
-        double rho_l = b->Density[l], p_l = b->Pressure[l]; /* j, velocity -w */
-        double rho_r = pi->Density, p_r = pi->Pressure;     /* i, velocity 0 */
+        double rho_l = b->Density[l], p_l = b->Pressure[l], u_l = -0.5 * w; /* j */
+        double rho_r = pi->Density, p_r = pi->Pressure, u_r = 0.5 * w;       /* i */
         struct riemann_side_state left = side_state(
-            towards(rho_l + rho_j * half, rho_l, rho_r), towards(-w + v_j * half, -w, 0.0),
+            towards(rho_l + rho_j * half, rho_l, rho_r), towards(u_l + v_j * half, u_l, u_r),
             towards(p_l + p_j * half, p_l, p_r), gas.gamma);
         struct riemann_side_state right = side_state(
-            towards(rho_r - rho_i * half, rho_r, rho_l), towards(-v_i * half, 0.0, -w),
+            towards(rho_r - rho_i * half, rho_r, rho_l), towards(u_r - v_i * half, u_r, u_l),
             towards(p_r - p_i * half, p_r, p_l), gas.gamma);
         double p_star, u_star;
         riemann_star(left.rho, left.u, left.p, left.c, right.rho, right.u, right.p, right.c,
@@ -209,7 +211,7 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
         double fac = b->Mass[l] * p_star * g;
         for (int d = 0; d < DIM; d++)
             s->acc[d][l] -= fac * e[d];
-        s->du[l] -= fac * u_star; /* (v_i . e - u*) with v_i . e = 0 */
+        s->du[l] += fac * (u_r - u_star); /* v_i . e - u* */
     }
 }
 
