@@ -3,8 +3,9 @@
     python benchmarks/accuracy_vs_speed.py [--scene shocktube|kh|sedov|all] [--quick]
                                            [--repeats 3] [--ngrid N ...] [--no-speedup]
 
-For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC) and each Ngrid of
-a ladder, the slides' parameter file is run with its own build (sph.variants) and
+For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, GSPH) and each
+Ngrid of a ladder, the scene's parameter file of that option set (the slides' three,
+and shock_gsph, kh_gsph, sedov_gsph) is run with its own build (sph.variants) and
 recorded: N, steps, particle updates, wall and CPU seconds (user + sys of the run,
 median of --repeats runs, with the spread), threads, and the error against the exact
 solution -- shock tube: L1 of rho, v, P over |x| <= 0.25; Sedov: binned L1 of rho, P,
@@ -48,19 +49,21 @@ from sph.variants import built  # noqa: E402
 RESULTS = os.path.join(ROOT, "benchmarks", "results")
 SPEEDUP_CSV = os.path.join(RESULTS, "speedup.csv")
 BUILD_FOLDER = os.path.join(ROOT, "benchmarks", ".builds")
-OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"), ("REDUCEVISC+AC", " -DREDUCEVISC -DAC"))
+OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"), ("REDUCEVISC+AC", " -DREDUCEVISC -DAC"),
+               ("GSPH", " -DGSPH"))
 
 SCENES = {
     "shocktube": dict(flag="ONE_D_SHOCKTUBE", folder="shocktube",
-                      files=("shocktube", "shock_variable_alpha", "shock_ac"),
+                      files=("shocktube", "shock_variable_alpha", "shock_ac", "shock_gsph"),
                       ladder=(96, 200, 400, 800, 1600, 3200, 4000), quick=(96, 400, 1600),
                       # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
                       # which every loop runs serially
                       speedup=(16000, {}), changes={}),
-    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh", "kh2", "kh3"),
+    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh", "kh2", "kh3", "kh_gsph"),
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
-    "sedov": dict(flag="THREE_D_SEDOV", folder="sedov", files=("sedov", "sedov2", "sedov3"),
+    "sedov": dict(flag="THREE_D_SEDOV", folder="sedov",
+                  files=("sedov", "sedov2", "sedov3", "sedov_gsph"),
                   ladder=(16, 24, 32, 48, 64), quick=(16, 24), changes={},
                   # the speed-up run stops at t = 0.01: a quarter of the blast, a third of
                   # the steps of the full run, so that 1-thread runs at 64^3 stay short

@@ -100,7 +100,7 @@ static inline double along_axis(const double s[NSHEAR], const double e[DIM])
 struct neighbour_block {
     double dx[DIM][LANES]; /* x_i - x_j */
     double dv[DIM][LANES]; /* v_i - v_j */
-    double Hinv[LANES], ForceNorm[LANES], VolumeSpread[LANES];
+    double Hinv[LANES], ForceNorm[LANES], Volume[LANES], VolumeSpread[LANES];
     double Density[LANES], Pressure[LANES], SoundSpeed[LANES], Mass[LANES];
     double GradDensity[DIM][LANES], GradPressure[DIM][LANES];
     double Shear[LANES][NSHEAR];
@@ -129,6 +129,7 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
             b->Shear[l][k] = pj->Shear[k];
         b->Hinv[l] = pj->Hinv;
         b->ForceNorm[l] = pj->ForceNorm;
+        b->Volume[l] = pj->Volume;
         b->VolumeSpread[l] = pj->VolumeSpread;
         b->Density[l] = pj->Density;
         b->Pressure[l] = pj->Pressure;
@@ -202,8 +203,7 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
                      &gas, &p_star, &u_star);
 
         /* V2_ij(h) = D^2 + C^2 l(h)^2, linear interpolation of 1/rho */
-        double vol_i = 1.0 / pi->Density, vol_j = 1.0 / b->Density[l];
-        double c = (vol_i - vol_j) * rinv, dm = 0.5 * (vol_i + vol_j);
+        double c = (pi->Volume - b->Volume[l]) * rinv, dm = 0.5 * (pi->Volume + b->Volume[l]);
         double dwi = pi->ForceNorm * kernel_shape_deriv(r * pi->Hinv);
         double dwj = b->ForceNorm[l] * kernel_shape_deriv(r * b->Hinv[l]);
         double g = (dm * dm + c * c * pi->VolumeSpread) * dwi +
@@ -226,6 +226,7 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
     in->Hinv = 1.0 / p->Hsml;
     in->DwNorm = kernel_deriv_norm(p->Hsml);
     in->ForceNorm = p->DhsmlDensityFactor * in->DwNorm;
+    in->Volume = 1.0 / p->Density;
     in->VolumeSpread = VOLUME_SPREAD * p->Hsml * p->Hsml;
     in->Density = p->Density;
     in->Pressure = p->Pressure;

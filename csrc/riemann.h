@@ -59,14 +59,16 @@ static inline double riemann_side(double p, double rho, double p_k, double c,
 }
 
 /* Toro's adaptive starting pressure: PVRS (4.47) for a mild jump, the two-rarefaction
- * (4.46) or the two-shock (4.48) estimate otherwise. */
+ * (4.46) or the two-shock (4.48) estimate otherwise.  (Toro takes PVRS only when it
+ * lies between p_L and p_R; as a start of Newton it serves for any mild jump, which
+ * spares most separating pairs the three powers of the two-rarefaction estimate.) */
 static inline double riemann_guess(double rho_l, double u_l, double p_l, double c_l,
                                    double rho_r, double u_r, double p_r, double c_r,
                                    const struct riemann_gas *g)
 {
     double p_min = MIN(p_l, p_r), p_max = MAX(p_l, p_r);
     double p_pv = 0.5 * (p_l + p_r) - 0.125 * (u_r - u_l) * (rho_l + rho_r) * (c_l + c_r);
-    if (p_max < 2.0 * p_min && p_pv >= p_min && p_pv <= p_max)
+    if (p_max < 2.0 * p_min && p_pv > 0.0)
         return p_pv;
     if (p_pv < p_min) {
         double num = c_l + c_r - 0.5 * (g->gamma - 1.0) * (u_r - u_l);

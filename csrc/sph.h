@@ -174,6 +174,7 @@ struct hydro_input {
     double DwNorm;   /* dW/dr = DwNorm w'(r/h) */
 #ifdef GSPH
     double ForceNorm;    /* f DwNorm */
+    double Volume;       /* 1 / rho */
     double VolumeSpread; /* l^2 of the specific-volume interpolation */
     double GradDensity[DIM], GradPressure[DIM], Shear[NSHEAR];
 #else

@@ -1,5 +1,6 @@
 """Issue 7, continued: SIGINT / SIGTERM stop a run between outputs without losing a
-file, and `--restart SNAPSHOT` continues bit for bit (1-D, 2-D KH, REDUCEVISC + AC),
+file, and `--restart SNAPSHOT` continues bit for bit (1-D, 2-D KH, REDUCEVISC + AC,
+GSPH),
 refusing a changed physics parameter or a build with other options.
 """
 import glob
@@ -138,6 +139,21 @@ def test_restart_reducevisc_ac_bit_for_bit(build, tmp_path):
     assert "alpha" in cols
     # alpha has moved off its start somewhere: the restart carried a live field
     assert np.ptp(cols["alpha"]) > 0
+
+
+def test_restart_gsph_bit_for_bit(build, tmp_path):
+    """GSPH keeps the entropy as its thermal field and its forces depend on the state
+    alone (gsph.h), so a restart continues it bit for bit too."""
+    values = scene_params("shocktube/shock_gsph.param", "GSPH")
+    full, cut = assert_restart_identical(build("-DONE_D_SHOCKTUBE -DGSPH -DOMP=2"),
+                                         tmp_path, values, 5, 10)
+    log = "shock_gsph_conservation.txt"
+    assert read_bytes(os.path.join(str(full), log)) == read_bytes(os.path.join(str(cut), log))
+
+
+def test_restart_kh_gsph_bit_for_bit(build, tmp_path):
+    values = scene_params("kh/kh_gsph.param", "GSPH", Ngrid=32, MaxTime=0.3)
+    assert_restart_identical(build("-DTWO_D_KH -DGSPH -DOMP=2"), tmp_path, values, 1, 3)
 
 
 @pytest.fixture(scope="module")

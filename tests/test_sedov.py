@@ -1,5 +1,5 @@
-"""The 3-D Sedov blast: initial conditions, the three runs of the slides against the
-Sedov-Taylor solution, conservation and thread determinism.
+"""The 3-D Sedov blast: initial conditions, the three runs of the slides and the GSPH
+run against the Sedov-Taylor solution, conservation and thread determinism.
 
 The runs use Ngrid 24 (13824 particles, ~10-20 s each on 2 cores) rather than the
 parameter files' 32: at 24 the shock sits ~4.5 smoothing lengths out, enough to
@@ -17,8 +17,11 @@ from sph.snapshot import read_snapshot
 
 BUILDS = {"sedov": "-DTHREE_D_SEDOV -DOMP=2",
           "sedov2": "-DTHREE_D_SEDOV -DREDUCEVISC -DOMP=2",
-          "sedov3": "-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2"}
-OPTIONS = {"sedov": "", "sedov2": "REDUCEVISC", "sedov3": "REDUCEVISC AC"}
+          "sedov3": "-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2",
+          "sedov_gsph": "-DTHREE_D_SEDOV -DGSPH -DOMP=2"}
+OPTIONS = {"sedov": "", "sedov2": "REDUCEVISC", "sedov3": "REDUCEVISC AC",
+           "sedov_gsph": "GSPH"}
+SLIDES = ("sedov", "sedov2", "sedov3")
 NGRID = 24
 R_SHOCK = sedov_exact.shock_radius(0.04, E=1.0, rho0=1.0, gamma=5 / 3, dim=3)
 
@@ -58,7 +61,7 @@ def snapshot(folder, name, k):
     return read_snapshot(os.path.join(folder, f"{name}_{k}.txt"))[1]
 
 
-@pytest.mark.parametrize("name", ["sedov", "sedov2"])
+@pytest.mark.parametrize("name", ["sedov", "sedov2", "sedov_gsph"])
 def test_shock_radius_within_five_percent(runs, name):
     cols = snapshot(runs[name], name, 4)
     est = shock_radius_estimates(cols["r"], cols["rho"])
@@ -76,13 +79,16 @@ def test_conduction_moves_shock_ahead(runs):
     assert abs(ac["half_max"] / R_SHOCK - 1.0) < 0.15  # ahead, but still the same blast
 
 
-@pytest.mark.parametrize("name", list(BUILDS))
-def test_radial_profile_against_sedov_taylor(runs, name):
-    cols = snapshot(runs[name], name, 4)
+def profile_errors(runs, name):
     r = np.linspace(1e-4, 0.5, 4001)
     rho, vr, p = sedov_exact.profile(r, 0.04, E=1.0, rho0=1.0, gamma=5 / 3, dim=3)
     ref = {"r": r, "rho": rho, "vr": vr, "P": p}
-    err = radial_errors(cols, ref, R_SHOCK, nbins=24)
+    return radial_errors(snapshot(runs[name], name, 4), ref, R_SHOCK, nbins=24)
+
+
+@pytest.mark.parametrize("name", SLIDES)
+def test_radial_profile_against_sedov_taylor(runs, name):
+    err = profile_errors(runs, name)
     # binned L1 inside 1.2 r_s at 24^3.  The shell (peak rho 4) is thinner than h and
     # the few hot particles at the centre keep the entropy they were given, so plain
     # SPH is poor in P and v_r (the slides' "disaster").  Measured: rho 0.35/0.36/0.28,
@@ -91,6 +97,17 @@ def test_radial_profile_against_sedov_taylor(runs, name):
     assert err["rho"] < 0.5
     assert err["P"] < 3.0
     assert err["vr"] < 0.8
+
+
+def test_gsph_radial_profile(runs):
+    """Godunov SPH: the Riemann solver gives the post-shock flow without a viscosity's
+    noise, so v_r, the slides' "disaster", is much better than plain SPH's.  Measured
+    at 24^3: rho 0.32, P 3.04, v_r 0.295 (plain 0.35, 1.89, 0.52); the interior
+    pressure stays high, as in plain SPH (the few hot central particles).  The bounds
+    are ~1.4x the measured values; v_r must beat plain SPH's by a third at least."""
+    err = profile_errors(runs, "sedov_gsph")
+    assert err["rho"] < 0.45 and err["P"] < 4.3 and err["vr"] < 0.42
+    assert err["vr"] < 0.67 * profile_errors(runs, "sedov")["vr"]
 
 
 def test_conduction_improves_pressure(runs):

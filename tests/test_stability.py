@@ -31,7 +31,7 @@ from hypothesis import strategies as st
 from conftest import (KH_PLAIN, ONE_D_AC, PLAIN, SEDOV_PLAIN, SHOCK_AC, SHOCKTUBE,
                       assert_clean, assert_one_error_line, scene_params, write_param)
 from sph import khmode, riemann
-from sph.params import KEYS, KEYS_BY_NAME, ParamError, read_params
+from sph.params import KEYS, KEYS_BY_NAME, ParamError, applies, read_params
 from sph.run import output_times
 from sph.snapshot import read_header, read_snapshot
 
@@ -431,7 +431,9 @@ def test_restart_from_a_missing_snapshot(build, tmp_path):
 OPTION_SETS = [{"ONE_D_SHOCKTUBE"}, {"ONE_D_SHOCKTUBE", "PERIODIC"},
                {"ONE_D_SHOCKTUBE", "REDUCEVISC"}, {"ONE_D_SHOCKTUBE", "REDUCEVISC", "AC"},
                {"TWO_D_KH", "PERIODIC"}, {"TWO_D_KH", "REDUCEVISC", "AC", "PERIODIC"},
-               {"THREE_D_SEDOV"}, {"THREE_D_SEDOV", "REDUCEVISC"}, {"THREE_D_SEDOV", "AC"}]
+               {"THREE_D_SEDOV"}, {"THREE_D_SEDOV", "REDUCEVISC"}, {"THREE_D_SEDOV", "AC"},
+               {"ONE_D_SHOCKTUBE", "GSPH"}, {"TWO_D_KH", "GSPH", "PERIODIC"},
+               {"THREE_D_SEDOV", "GSPH"}]
 BASE_VALUES = dict(OutputFileBase="out", Ngrid="400", Gamma="1.666666666666667",
                    ArtBulkViscConst="1.0", CourantFac="0.25", BegTime="0", MaxTime="0.1",
                    DtOutput="0.01", Nngb="5", MinAlpha="0.1", ViscDecayLength="2.0",
@@ -457,7 +459,7 @@ def parameter_file(draw):
     options = set(draw(st.sampled_from(OPTION_SETS)))
     if draw(st.integers(0, 19)) == 0:
         return draw(st.binary(max_size=300)), options
-    keys = [k.name for k in KEYS if k.option is None or k.option in options]
+    keys = [k.name for k in KEYS if applies(k, options)]
     lines = [f"{key} {BASE_VALUES[key]}" for key in keys
              if KEYS_BY_NAME[key].default is None or draw(st.booleans())]
     for _ in range(draw(st.integers(0, 4))):
@@ -502,7 +504,7 @@ def parameter_file(draw):
 def check_valid(params, options):
     """A dict that read_params returned: every key this build needs, nothing else,
     right types, within range."""
-    needed = {k.name for k in KEYS if k.option is None or k.option in options}
+    needed = {k.name for k in KEYS if applies(k, options)}
     assert set(params) == needed
     for name, value in params.items():
         key = KEYS_BY_NAME[name]

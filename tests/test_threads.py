@@ -1,4 +1,5 @@
-"""Bit-for-bit identical outputs for 1 and 2 threads, in every dimension and option,
+"""Bit-for-bit identical outputs for 1 and 2 threads, in every dimension and option
+(GSPH's gradient pass and pair loop included),
 and for builds of different vector width.
 
 Every loop is in gather form and writes only its own particle, so the thread count
@@ -22,6 +23,11 @@ KH = scene_params("kh/kh3.param", "REDUCEVISC AC", OutputFileBase="kh", Ngrid=96
 SEDOV = scene_params("sedov/sedov3.param", "REDUCEVISC AC", OutputFileBase="sedov",
                      Ngrid=17, MaxTime=0.004, DtOutput=0.002)
 TUBE = dict(SHOCKTUBE, Ngrid=8000, MaxTime=0.01, DtOutput=0.005)
+TUBE_GSPH = scene_params("shocktube/shock_gsph.param", "GSPH", Ngrid=8000, MaxTime=0.01,
+                         DtOutput=0.005)
+KH_GSPH = scene_params("kh/kh_gsph.param", "GSPH", Ngrid=96, MaxTime=0.1, DtOutput=0.05)
+SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.004,
+                          DtOutput=0.002)
 
 CASES = {
     "1d": ("-DONE_D_SHOCKTUBE -DOMP=2", TUBE),
@@ -29,6 +35,9 @@ CASES = {
                             dict(SHOCK_AC, **TUBE)),
     "2d-kh-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DOMP=2", KH),
     "3d-sedov-visc-ac": ("-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2", SEDOV),
+    "1d-gsph": ("-DONE_D_SHOCKTUBE -DGSPH -DOMP=2", TUBE_GSPH),
+    "2d-kh-gsph": ("-DTWO_D_KH -DGSPH -DOMP=2", KH_GSPH),
+    "3d-sedov-gsph": ("-DTHREE_D_SEDOV -DGSPH -DOMP=2", SEDOV_GSPH),
 }
 
 
