@@ -7,7 +7,8 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DTHREE_D_SEDOV
 #OPT += -DREDUCEVISC
 #OPT += -DAC
-#OPT += -DGSPH          # Godunov SPH (Inutsuka 2002); not with REDUCEVISC or AC
+#OPT += -DGSPH            # beyond the slides: Godunov SPH (README); not with REDUCEVISC, AC
+#OPT += -DWENDLAND_C4     # beyond the slides: Wendland C4 kernel (README)
 
 SYSTYPE = "with_omp"
 #SYSTYPE = "without_omp"
@@ -16,15 +17,21 @@ OPT += -DOMP=2
 PYTHON ?= python3
 export OPT SYSTYPE
 
-.PHONY: all build deps run test solutions clean
+.PHONY: all build deps test-deps run test solutions kh-reference clean
 
 # Build the extension in place (sph/_sph*.so); a change of OPT forces a full rebuild.
+# On a machine without the build requirements, they are installed first.
 all build:
+	@$(PYTHON) -c "import Cython, numpy, setuptools" 2>/dev/null || $(MAKE) --no-print-directory deps
 	$(PYTHON) setup.py -q build_ext --inplace
 
 # Install what building, plotting and testing need.
 deps:
 	$(PYTHON) -m pip install -q -r requirements.txt
+
+# The same, with the test tools at the versions CI uses (constraints.txt).
+test-deps:
+	$(PYTHON) -m pip install -q -r requirements.txt -c constraints.txt
 
 # Set-up and main job: install, build, run the shock tube, plot t = 0.1 against the
 # exact solution and print the L1 errors.  (Needs the ONE_D_SHOCKTUBE OPT line.)
@@ -35,13 +42,26 @@ run: deps build
 	$(PYTHON) -m sph.compare shocktube/shocktube_10.txt shocktube/solution.txt
 
 # The test suite builds the variants it needs in its own folders (tests/.builds).
-test: deps
+test: test-deps
 	$(PYTHON) -m pytest -q tests
 
 # Regenerate the exact reference solutions.
 solutions:
 	$(PYTHON) -m sph.riemann --time 0.1 --out shocktube/solution.txt
 	$(PYTHON) -m sph.sedov_exact --time 0.04 --out sedov/sedov_raw
+
+# Regenerate the grid-code Kelvin-Helmholtz references (kh/kh_reference.txt, the
+# sharp state's kh/kh_reference_sharp.txt and docs/kh/kh_reference_rho.npz) with
+# PyClaw, in a venv of its own (PyClaw is no dependency of sph; it needs gfortran).
+# About 25 CPU minutes, most of it the 512^2 run.
+KH_VENV ?= .venv-kh
+kh-reference:
+	test -x $(KH_VENV)/bin/python || $(PYTHON) -m venv $(KH_VENV)
+	$(KH_VENV)/bin/python -m pip install -q numpy matplotlib meson-python meson ninja
+	$(KH_VENV)/bin/python -m pip install -q --no-build-isolation clawpack
+	$(KH_VENV)/bin/python benchmarks/kh_reference.py --state mcnally \
+		--resolutions 128 256 512 --fields docs/kh/kh_reference_rho.npz
+	$(KH_VENV)/bin/python benchmarks/kh_reference.py --state sharp --resolutions 128 256
 
 clean:
 	rm -rf build sph/_sph*.so tests/.builds

@@ -7,7 +7,7 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC", "GSPH")
+SWITCHES = ("REDUCEVISC", "AC", "GSPH", "WENDLAND_C4")
 # GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
 NOT_WITH_GSPH = ("REDUCEVISC", "AC")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
@@ -15,7 +15,7 @@ VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
 SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
-           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), "
+           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DWENDLAND_C4, "
            "-DPERIODIC=<box size>, -DOMP=<threads>")
 
 
