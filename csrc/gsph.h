@@ -284,7 +284,7 @@ static int complete_inputs(const struct particle *P, struct hydro_input *in, int
 #pragma omp for schedule(static)
     for (int i = 0; i < npart; i++) {
         if (t->gather_ok) {
-            gradients_of(in, i, &t->gather[(size_t)i * t->gather_cap], t->ngather[i]);
+            gradients_of(in, i, t->gather + t->gather_start[i], t->ngather[i]);
         } else if (ngb_gather(t, P[i].Pos, P[i].Hsml, 0, &w->single, &w->list)) {
             nomem = 1;
         } else {

@@ -14,6 +14,7 @@ import signal
 import sys
 import tempfile
 import time as _time
+import zipfile
 from contextlib import contextmanager
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from . import core, ics
 from .ics import ICError
 from .params import ParamError, read_params
-from .snapshot import atomic_file, read_header, write_snapshot, write_table
+from .snapshot import ROWS_PER_WRITE, atomic_file, read_header, write_snapshot, write_table
 
 COLUMNS = {1: ["x", "v"], 2: ["x", "y", "vx", "vy"], 3: ["x", "y", "z", "vx", "vy", "vz"]}
 PHYSICS_KEYS = ("Gamma", "ArtBulkViscConst", "CourantFac", "Nngb", "MinAlpha",
@@ -29,7 +30,11 @@ PHYSICS_KEYS = ("Gamma", "ArtBulkViscConst", "CourantFac", "Nngb", "MinAlpha",
 # what a restart must match: the physics, the lattice and the output times
 RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "RampWidth", "BegTime", "DtOutput")
 RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc",
-                  "DtEntropy", "DivVel", "Alpha", "DtAlpha")
+                  "DtEntropy", "DivVel", "Alpha", "DtAlpha",
+                  # individual time steps: the bins, and what a sleeping particle's
+                  # neighbours read of it before it is next active
+                  "TimeBin", "DhsmlDensityFactor", "CurlVel")
+INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
 NEIGHBOUR_WARNING = 4.0  # neighbour counts off Nngb by more than this factor: warning
@@ -103,12 +108,21 @@ def make_particles(sph, scene, params):
     return particles, given
 
 
-def in_id_order(particles):
-    return particles[np.argsort(particles["ID"], kind="stable")]
+def id_order(particles):
+    """The indices that put the particles in ID order, the order of every output."""
+    return np.argsort(particles["ID"], kind="stable")
+
+
+def row_blocks(n):
+    """range(n) in slices of ROWS_PER_WRITE: the outputs hold the rows of one block at
+    a time, never a copy of every particle."""
+    return (slice(first, first + ROWS_PER_WRITE) for first in range(0, n, ROWS_PER_WRITE))
 
 
 def snapshot_columns(p, gamma, dim):
-    """Column names and data of a snapshot of the particles p (in ID order)."""
+    """Column names and data of a snapshot of the particles p (in ID order).  Each
+    row depends on its own particle alone, so blocks of rows give the bits of the
+    whole table."""
     rho, entropy = p["Density"], p["Entropy"]
     pres = entropy * rho ** gamma
     u = pres / ((gamma - 1.0) * rho)
@@ -133,13 +147,31 @@ def restart_path(snapshot):
     return root + ".restart.npz"
 
 
-def write_restart(path, p, k, sim, options):
-    """The state of the particles p (in ID order) after output k, for --restart
-    (temporary file, then rename)."""
-    arrays = {f: p[f] for f in RESTART_FIELDS if f in p.dtype.names}
-    meta = np.array([k, sim.step, sim.time, sim.dt])
-    with atomic_file(path, "wb") as f:
-        np.savez(f, meta=meta, options=np.array(options), **arrays)
+def restart_fields(dtype):
+    """The fields a restart keeps, of those this build's particles have."""
+    individual = "TimeBin" in dtype.names
+    return [f for f in RESTART_FIELDS if f in dtype.names
+            and (individual or f not in INDIVIDUAL_ONLY)]
+
+
+def write_restart(path, particles, order, k, sim, options):
+    """The state of the particles after output k, in ID order (particles[order]), for
+    --restart: the archive numpy.savez writes, each field copied into it a block of
+    rows at a time (temporary file, then rename)."""
+    meta = np.array([k, sim.step, sim.time, sim.dt, sim.updates])
+    with atomic_file(path, "wb") as f, \
+            zipfile.ZipFile(f, "w", zipfile.ZIP_STORED, allowZip64=True) as archive:
+        for name, value in (("meta", meta), ("options", np.array(options))):
+            with archive.open(name + ".npy", "w", force_zip64=True) as out:
+                np.lib.format.write_array(out, value)
+        for field in restart_fields(particles.dtype):
+            column = particles[field]
+            with archive.open(field + ".npy", "w", force_zip64=True) as out:
+                np.lib.format.write_array_header_1_0(out, {
+                    "descr": np.lib.format.dtype_to_descr(column.dtype),
+                    "fortran_order": False, "shape": column.shape})
+                for block in row_blocks(len(order)):
+                    out.write(column[order[block]].tobytes())
 
 
 def physics_options(options):
@@ -168,22 +200,33 @@ def read_restart(snapshot, sph, params):
                                  f"{header['params'].get(key)} there and is {params[key]} "
                                  "in the parameter file; only MaxTime may change")
         particles = np.zeros(len(saved["ID"]), dtype=sph.particle_dtype())
-        for field in RESTART_FIELDS:
-            if field in particles.dtype.names:
-                particles[field] = saved[field]
-        k, step, time, dt = saved["meta"]
-    return particles, int(k), int(step), float(time), float(dt)
+        for field in restart_fields(particles.dtype):
+            particles[field] = saved[field]
+        meta = saved["meta"]
+    k, step, time, dt = meta[:4]
+    # files of earlier versions have no update count: with the global step it is N steps
+    updates = meta[4] if len(meta) > 4 else len(particles) * step
+    return particles, int(k), int(step), float(time), float(dt), int(updates)
 
 
 def conserved(particles, gamma):
-    """Total mass, momentum (vector) and energy sum m (v^2/2 + u).  The core's health
-    check has made every particle's energy finite, but a sum over many particles of a
-    run that is blowing up can still overflow: that stops the run in sph's words."""
+    """Total mass, momentum (vector) and energy sum m (v^2/2 + u).  The energies are
+    made a block of particles at a time into one array and then summed whole, which
+    gives the bits of np.sum(m * (v^2/2 + u)) with smaller temporaries (numpy's
+    pairwise sum depends on the array summed, not on how it was filled).  The core's
+    health check has made every particle's energy finite, but a sum over many
+    particles of a run that is blowing up can still overflow: that stops the run in
+    sph's words."""
     m, v = particles["Mass"], particles["Vel"]
+    energies = np.empty(len(particles))
     with np.errstate(over="ignore", invalid="ignore"):
-        u = particles["Entropy"] * particles["Density"] ** (gamma - 1.0) / (gamma - 1.0)
-        energy = np.sum(m * (0.5 * np.sum(v * v, axis=1) + u))
         momentum = np.sum(m[:, None] * v, axis=0)
+        for block in row_blocks(len(particles)):
+            mb, vb = m[block], v[block]
+            u = particles["Entropy"][block] * particles["Density"][block] ** (gamma - 1.0) \
+                / (gamma - 1.0)
+            energies[block] = mb * (0.5 * np.sum(vb * vb, axis=1) + u)
+        energy = np.sum(energies)
     if not (np.isfinite(energy) and np.all(np.isfinite(momentum))):
         raise RuntimeError("the total energy or momentum overflows: the run has blown up. "
                            "Likely fix: lower CourantFac (or, in a build with a viscosity, "
@@ -282,13 +325,15 @@ def run(param_path, restart=None, stream=sys.stdout):
     check_scene(param_path, params, scene)
     gamma, dim, base = params["Gamma"], sph.DIMENSION, params["OutputFileBase"]
     physics = {k: params[k] for k in PHYSICS_KEYS if k in params}
+    if "INDIVIDUAL_TIMESTEPS" in core.option_set(sph.OPTIONS):
+        physics["DtOutput"] = params["DtOutput"]  # the step of time bin 0
     times = output_times(params)
     dt_min = 1e-10 * (params["MaxTime"] - params["BegTime"])
     check_output_folder(base)
 
     print(f"sph: build {sph.OPTIONS}, {sph.max_threads()} thread(s)", file=stream)
     if restart:
-        particles, k0, step, t0, dt = read_restart(restart, sph, params)
+        particles, k0, step, t0, dt, updates = read_restart(restart, sph, params)
         first, start_time = k0 + 1, t0
     else:
         try:
@@ -304,18 +349,19 @@ def run(param_path, restart=None, stream=sys.stdout):
     try:
         with Signals().installed() as signals:
             if restart:
-                sim = sph.Run(particles, physics, t0, "A", dt_min, resume=(step, dt))
+                sim = sph.Run(particles, physics, t0, "A", dt_min,
+                              resume=(step, dt, updates))
                 print(f"sph: restart from {restart} (t = {t0:g}, step {step})", file=stream)
             else:
                 sim = sph.Run(particles, physics, start_time, given, dt_min)
             log = ConservationLog(base, dim, resume_time=t0 if restart else None)
             for k in range(first, len(times)):
-                advance(sim, times[k], start)
+                advance(sim, times[k], start, len(particles))
                 with signals.deferred():
                     path = write_output(particles, k, times[k], sim, sph, params, dim)
                     drift = log.add(times[k], sim.step, *conserved(particles, gamma))
                     done = path
-                report(stream, times[k], sim, start, drift, path)
+                report(stream, times[k], sim, start, drift, path, len(particles))
                 warnings.check(particles, drift, times[k])
     except Interrupted as sig:
         last = f"the last complete snapshot is {done}" if done else "no snapshot was written"
@@ -329,28 +375,58 @@ def run(param_path, restart=None, stream=sys.stdout):
     return done
 
 
-def advance(sim, t_out, start):
+def time_bins(sim, npart):
+    """With individual time steps, the share of particles the last step updated, the
+    spread of the bins, the updates and the wake-ups so far, for the progress lines;
+    "" with the global step."""
+    bins = sim.time_bins
+    if bins is None:
+        return ""
+    nactive, lo, hi, woken = bins
+    return (f"active {100.0 * nactive / npart:5.1f}% bins {lo}-{hi} "
+            f"updates {sim.updates} woken {woken}  ")
+
+
+def advance(sim, t_out, start, npart):
     while sim.time < t_out:
         sim.evolve(t_out, max_seconds=1.0)
         elapsed = _time.perf_counter() - start
         if elapsed > PROGRESS_AFTER and sim.time < t_out and sys.stderr.isatty():
             print(f"\r  t = {sim.time:.6g}  step {sim.step}  dt {sim.dt:.3g}  "
-                  f"wall {elapsed:.1f} s", end="", file=sys.stderr, flush=True)
+                  f"{time_bins(sim, npart)}wall {elapsed:.1f} s", end="", file=sys.stderr,
+                  flush=True)
 
 
 def write_output(particles, k, t_out, sim, sph, params, dim):
     """Snapshot k and its restart file; `sph` is the compiled core."""
     path = f"{params['OutputFileBase']}_{k}.txt"
-    p = in_id_order(particles)  # once, for both files
-    with np.errstate(over="ignore", invalid="ignore"):
-        names, data = snapshot_columns(p, params["Gamma"], dim)
-    if not np.all(np.isfinite(data)):  # rho^gamma of a state the health check passed
-        raise RuntimeError(f"snapshot {path} would hold values that overflow (P = A rho^gamma "
-                           "or v_r): check Gamma and the states in the parameter file")
-    write_restart(restart_path(path), p, k, sim, sph.OPTIONS)
-    write_snapshot(path, names, data, t_out, sim.step, sph.OPTIONS, params,
-                   format_table=sph.format_table)
+    order = id_order(particles)  # once, for both files
+    write_particles(path, particles, order, t_out, sim.step, sph, params, dim)
+    write_restart(restart_path(path), particles, order, k, sim, sph.OPTIONS)
     return path
+
+
+def write_particles(path, particles, order, time, step, sph, params, dim, extra_header=(),
+                    crash=False):
+    """The snapshot of particles[order], its columns made a block of rows at a time.
+    A value that overflows (P = A rho^gamma of a state the health check passed) stops
+    the run, and the snapshot is not written; a crash file is written whatever it
+    holds."""
+    gamma = params["Gamma"]
+    names = snapshot_columns(particles[:0], gamma, dim)[0]
+
+    def blocks():
+        for block in row_blocks(len(order)):
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                data = snapshot_columns(particles[order[block]], gamma, dim)[1]
+            if not crash and not np.all(np.isfinite(data)):
+                raise RuntimeError(f"snapshot {path} would hold values that overflow (P = "
+                                   "A rho^gamma or v_r): check Gamma and the states in the "
+                                   "parameter file")
+            yield data
+
+    write_snapshot(path, names, blocks(), time, step, sph.OPTIONS, params,
+                   extra_header=extra_header, format_table=sph.format_table)
 
 
 def write_crash(particles, base, sim, start_time, sph, params, dim, err):
@@ -359,15 +435,15 @@ def write_crash(particles, base, sim, start_time, sph, params, dim, err):
     reason = re.sub(r"\s+", " ", str(err))
     time, step = (sim.time, sim.step) if sim else (start_time, 0)
     with np.errstate(all="ignore"):  # the state may hold the NaN that stopped it
-        names, data = snapshot_columns(in_id_order(particles), params["Gamma"], dim)
-        write_snapshot(path, names, data, time, step, sph.OPTIONS, params,
-                       extra_header=[f"crash {reason}"], format_table=sph.format_table)
+        write_particles(path, particles, id_order(particles), time, step, sph, params, dim,
+                        extra_header=[f"crash {reason}"], crash=True)
     return path
 
 
-def report(stream, t_out, sim, start, drift, path):
+def report(stream, t_out, sim, start, drift, path, npart):
     if sys.stderr.isatty() and _time.perf_counter() - start > PROGRESS_AFTER:
         print("\r", end="", file=sys.stderr)
     print(f"t = {t_out:<10.6g} step {sim.step:<7d} dt {sim.dt:<10.3e} "
+          f"{time_bins(sim, npart)}"
           f"wall {_time.perf_counter() - start:8.2f} s  E/E0-1 = {drift:+.2e}  -> {path}",
           file=stream, flush=True)

@@ -28,6 +28,10 @@ TUBE_GSPH = scene_params("shocktube/shock_gsph.param", "GSPH", Ngrid=8000, MaxTi
 KH_GSPH = scene_params("kh/kh_gsph.param", "GSPH", Ngrid=96, MaxTime=0.1, DtOutput=0.05)
 SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.004,
                           DtOutput=0.002)
+# individual time steps: the limiter's wake-up marks are written by several threads
+# (an integer maximum), the rest is gather form as with the global step
+SEDOV_PLAIN = scene_params("sedov/sedov.param", OutputFileBase="sedov", Ngrid=17,
+                           MaxTime=0.004, DtOutput=0.002)
 
 CASES = {
     "1d": ("-DONE_D_SHOCKTUBE -DOMP=2", TUBE),
@@ -38,6 +42,10 @@ CASES = {
     "1d-gsph": ("-DONE_D_SHOCKTUBE -DGSPH -DOMP=2", TUBE_GSPH),
     "2d-kh-gsph": ("-DTWO_D_KH -DGSPH -DOMP=2", KH_GSPH),
     "3d-sedov-gsph": ("-DTHREE_D_SEDOV -DGSPH -DOMP=2", SEDOV_GSPH),
+    "1d-individual": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
+    "2d-kh-individual-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+                                 KH),
+    "3d-sedov-individual": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2", SEDOV_PLAIN),
 }
 
 
