@@ -58,8 +58,12 @@ OPTION_SETS = (("plain", "", 0), ("REDUCEVISC", " -DREDUCEVISC", 1),
                # the same runs with individual time steps (issue 15)
                ("plain IT", " -DINDIVIDUAL_TIMESTEPS", 0),
                ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS", 1),
-               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS", 2))
+               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS", 2),
+               # Godunov SPH (issue 16; it does not combine with individual time steps)
+               ("GSPH", " -DGSPH", 3))
 OPTION_NAMES = [name for name, _, _ in OPTION_SETS]
+# one colour per set of flags, shared by a set and its individual-step twin
+BASE_NAMES = [name for name in OPTION_NAMES if not name.endswith(" IT")]
 
 SCENES = {
     "shocktube": dict(flag="ONE_D_SHOCKTUBE", folder="shocktube",
@@ -233,14 +237,14 @@ def chart_lines(rows, x, y, xlabel, ylabel, title, out, label_points=False):
     """A log-log chart with one line per option set (2-thread rows); x and y map a
     row to a number."""
     fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
-    for k, (name, _, _) in enumerate(OPTION_SETS):
+    for name, _, _ in OPTION_SETS:
         pts = [r for r in rows if r["options"] == name and r["threads"] == "2"]
         if not pts:
             continue
         xs, ys = np.array([x(r) for r in pts]), np.array([y(r) for r in pts])
         # the individual-step set beside its global-step twin: same colour, dashed
-        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=f"C{k % 3}",
-                  label=name)
+        colour = f"C{BASE_NAMES.index(name.removesuffix(' IT'))}"
+        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=name)
         for r, xv, yv in zip(pts, xs, ys) if label_points else ():
             ax.annotate(r["ngrid"], (xv, yv), textcoords="offset points", xytext=(4, 4),
                         fontsize=7)
