@@ -4,7 +4,9 @@
 
 Each run uses the parameter file of the slides with its own build (sph.variants), in
 a temporary folder; the pictures go to docs/<scene>/ (mcnally: McNally et al.'s
-smooth KH state, kh/kh_mcnally*.param, against kh/kh_reference.txt, into docs/kh/).
+smooth KH state, kh/kh_mcnally*.param, against kh/kh_reference.txt, into docs/kh/;
+sedov_gsph: sedov, sedov3 and Godunov SPH's sedov_gsph, their binned v_r against the
+exact solution, into docs/sedov/).
 KH at Ngrid 128 to t = 2 takes a few minutes on 2 cores, Sedov at Ngrid 32 about a
 minute.
 """
@@ -15,9 +17,17 @@ import subprocess
 import sys
 import tempfile
 
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
+from sph import sedov_exact  # noqa: E402
+from sph.compare import binned_means, load  # noqa: E402
 from sph.variants import built  # noqa: E402
 
 RUNS = {
@@ -32,6 +42,8 @@ RUNS = {
                 ("kh_mcnally_wendland", "-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4")],
     "sedov": [("sedov", "-DTHREE_D_SEDOV"), ("sedov2", "-DTHREE_D_SEDOV -DREDUCEVISC"),
               ("sedov3", "-DTHREE_D_SEDOV -DREDUCEVISC -DAC")],
+    "sedov_gsph": [("sedov", "-DTHREE_D_SEDOV"), ("sedov3", "-DTHREE_D_SEDOV -DREDUCEVISC -DAC"),
+                   ("sedov_gsph", "-DTHREE_D_SEDOV -DGSPH")],
 }
 LABELS = ["plain", "REDUCEVISC", "REDUCEVISC+AC"]
 
@@ -41,7 +53,34 @@ def python(*args, cwd):
     subprocess.run([sys.executable, *args], cwd=cwd, env=env, check=True)
 
 
-FOLDER = {"mcnally": "kh"}  # where a figure set's parameter files are
+FOLDER = {"mcnally": "kh", "sedov_gsph": "sedov"}  # where a figure set's parameter files are
+
+
+def sedov_vr_figure(paths, labels, out, nbins=40):
+    """Binned v_r(r) of Sedov snapshots (mean and the scatter, one standard deviation,
+    of each radial bin) against the exact solution at the snapshots' time: the
+    velocity field is where standard SPH's zeroth-order error shows."""
+    header, _ = load(paths[0])
+    t, gamma = float(header["time"]), float(header["params"]["Gamma"])
+    r_s = sedov_exact.shock_radius(t, gamma=gamma)
+    edges = np.linspace(0.0, 1.5 * r_s, nbins + 1)
+    fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
+    for k, (path, label) in enumerate(zip(paths, labels)):
+        cols = load(path)[1]
+        centres, means, _ = binned_means(cols["r"], {"vr": cols["vr"],
+                                                     "vr2": cols["vr"] ** 2}, edges)
+        spread = np.sqrt(np.maximum(means["vr2"] - means["vr"] ** 2, 0.0))
+        ax.fill_between(centres, means["vr"] - spread, means["vr"] + spread,
+                        color=f"C{k}", alpha=0.2, lw=0)
+        ax.plot(centres, means["vr"], "o-", color=f"C{k}", ms=3, label=label)
+    r = np.linspace(1e-4, edges[-1], 2000)
+    ax.plot(r, sedov_exact.profile(r, t, gamma=gamma)[1], "k-", lw=1, label="exact")
+    ax.set_xlabel("r")
+    ax.set_ylabel("v_r (bin mean, band: one standard deviation)")
+    ax.set_title(f"Sedov, Ngrid {round(len(cols['r']) ** (1 / 3))}, t = {t:g}")
+    ax.legend()
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
 
 
 def run_scene(scene, work):
@@ -76,6 +115,9 @@ def figures(scene, work):
         python("-m", "sph.khmode", "--runs", names[-1], "--times", "1.5", "2",
                "--density", os.path.join(out, "kh_mcnally_density.png"),
                "--reference-density", os.path.join(out, "kh_reference_rho.npz"), cwd=work)
+    elif scene == "sedov_gsph":
+        sedov_vr_figure([os.path.join(work, f"{n}_4.txt") for n in names],
+                        ["plain", "REDUCEVISC+AC", "GSPH"], os.path.join(out, "sedov_gsph_vr.png"))
     else:
         python("-m", "sph.plot", *[f"{n}_4.txt" for n in names], "--reference",
                os.path.join(ROOT, "sedov", "sedov_raw"), "--labels", *LABELS,
