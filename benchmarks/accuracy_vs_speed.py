@@ -209,9 +209,12 @@ def read_csv(path):
 def merge_csv(path, rows, columns, key, order):
     """The rows of the CSV at `path` with those of the same key(row) replaced by
     `rows`, sorted by order(row); written back, and returned all as text, as the
-    charts read them."""
+    charts read them.  Columns of the file that `columns` no longer has (a former
+    error measure) are kept, empty in the new rows."""
+    old = read_csv(path)
+    columns = tuple(columns) + tuple(k for k in (old[0] if old else {}) if k not in columns)
     new_keys = {key(r) for r in rows}
-    merged = [r for r in read_csv(path) if key(r) not in new_keys] + rows
+    merged = [r for r in old if key(r) not in new_keys] + rows
     merged = sorted(({k: str(r.get(k, "")) for k in columns} for r in merged), key=order)
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns)
@@ -234,17 +237,20 @@ def as_float(row, key):
 
 
 def chart_lines(rows, x, y, xlabel, ylabel, title, out, label_points=False):
-    """A log-log chart with one line per option set (2-thread rows); x and y map a
-    row to a number."""
+    """A log-log chart with one line per option set (its 2-thread rows, or its
+    1-thread rows where it has none, labelled so); x and y map a row to a number."""
     fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
     for name, _, _ in OPTION_SETS:
-        pts = [r for r in rows if r["options"] == name and r["threads"] == "2"]
+        mine = [r for r in rows if r["options"] == name]
+        threads = "2" if any(r["threads"] == "2" for r in mine) else "1"
+        pts = [r for r in mine if r["threads"] == threads]
         if not pts:
             continue
         xs, ys = np.array([x(r) for r in pts]), np.array([y(r) for r in pts])
         # the individual-step set beside its global-step twin: same colour, dashed
         colour = f"C{BASE_NAMES.index(name.removesuffix(' IT'))}"
-        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=name)
+        label = name if threads == "2" else f"{name} (1 thread)"
+        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=label)
         for r, xv, yv in zip(pts, xs, ys) if label_points else ():
             ax.annotate(r["ngrid"], (xv, yv), textcoords="offset points", xytext=(4, 4),
                         fontsize=7)
@@ -263,7 +269,7 @@ def chart_error(scene, rows):
                 "kh": ("err_mode", "mean |ln M - ln M_ref|, 0.1 <= t <= 1.5")}
     key, label = measures[scene]
     return chart_lines(rows, lambda r: as_float(r, "cpu_s"), lambda r: abs(as_float(r, key)),
-                       "CPU seconds (user + sys, 2 threads)", label,
+                       "CPU seconds (user + sys; 2 threads unless labelled)", label,
                        f"{scene}: error against cost (points labelled by Ngrid)",
                        os.path.join(RESULTS, f"{scene}_error_vs_cpu.png"), label_points=True)
 
