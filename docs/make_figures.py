@@ -5,8 +5,9 @@
 Each run uses the parameter file of the slides with its own build (sph.variants), in
 a temporary folder; the pictures go to docs/<scene>/ (mcnally: McNally et al.'s
 smooth KH state, kh/kh_mcnally*.param, against kh/kh_reference.txt, into docs/kh/;
-sedov_gsph: sedov, sedov3 and Godunov SPH's sedov_gsph, their binned v_r against the
-exact solution, into docs/sedov/).
+shocktube_gsph: plain and Godunov SPH's shock_gsph at the contact, into docs/shocktube/;
+sedov_gsph: sedov, sedov3 and sedov_gsph, their binned v_r against the exact
+solution, into docs/sedov/).
 KH at Ngrid 128 to t = 2 takes a few minutes on 2 cores, Sedov at Ngrid 32 about a
 minute.
 """
@@ -42,6 +43,8 @@ RUNS = {
                 ("kh_mcnally_wendland", "-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4")],
     "sedov": [("sedov", "-DTHREE_D_SEDOV"), ("sedov2", "-DTHREE_D_SEDOV -DREDUCEVISC"),
               ("sedov3", "-DTHREE_D_SEDOV -DREDUCEVISC -DAC")],
+    "shocktube_gsph": [("shocktube", "-DONE_D_SHOCKTUBE"),
+                       ("shock_gsph", "-DONE_D_SHOCKTUBE -DGSPH")],
     "sedov_gsph": [("sedov", "-DTHREE_D_SEDOV"), ("sedov3", "-DTHREE_D_SEDOV -DREDUCEVISC -DAC"),
                    ("sedov_gsph", "-DTHREE_D_SEDOV -DGSPH")],
 }
@@ -53,7 +56,8 @@ def python(*args, cwd):
     subprocess.run([sys.executable, *args], cwd=cwd, env=env, check=True)
 
 
-FOLDER = {"mcnally": "kh", "sedov_gsph": "sedov"}  # where a figure set's parameter files are
+# where a figure set's parameter files are
+FOLDER = {"mcnally": "kh", "shocktube_gsph": "shocktube", "sedov_gsph": "sedov"}
 
 
 def sedov_vr_figure(paths, labels, out, nbins=40):
@@ -115,6 +119,11 @@ def figures(scene, work):
         python("-m", "sph.khmode", "--runs", names[-1], "--times", "1.5", "2",
                "--density", os.path.join(out, "kh_mcnally_density.png"),
                "--reference-density", os.path.join(out, "kh_reference_rho.npz"), cwd=work)
+    elif scene == "shocktube_gsph":
+        python("-m", "sph.plot", *[f"{n}_10.txt" for n in names], "--reference",
+               os.path.join(ROOT, "shocktube", "solution.txt"), "--xlim", "-0.05", "0.2",
+               "--labels", "plain", "GSPH", "--out", os.path.join(out, "contact_gsph.png"),
+               cwd=work)
     elif scene == "sedov_gsph":
         sedov_vr_figure([os.path.join(work, f"{n}_4.txt") for n in names],
                         ["plain", "REDUCEVISC+AC", "GSPH"], os.path.join(out, "sedov_gsph_vr.png"))
