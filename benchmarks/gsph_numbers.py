@@ -12,7 +12,8 @@ sedov: sedov_gsph, sedov, sedov3 at Ngrid 32 (or --ngrid), the accuracy benchmar
 errors and the energy drift.  kh: kh_gsph, kh, kh2, kh3 and kh_mcnally_gsph at Ngrid
 64 (or --ngrid) to t = 2: M(t), the interface pressure spread (sph.khmode.analyse), the
 error against kh/kh_reference.txt for McNally's state.  cost: CPU seconds per particle
-update of GSPH and plain runs, alternating, 3 each (tube 1600, KH 64, Sedov 24).
+update of GSPH and plain runs, alternating, 3 each (tube 1600 and 4000, KH 64,
+Sedov 24).
 Every run is 1 thread, with its own build (sph.variants, benchmarks/.builds).  Sedov
 32^3 takes about 3 CPU minutes with GSPH, KH 128 about as long per run.
 """
@@ -166,7 +167,8 @@ def part_kh(ngrids):
 
 
 def part_cost():
-    for gsph, plain, ngrid in (("shock_gsph", "shocktube", 1600), ("kh_gsph", "kh", 64),
+    for gsph, plain, ngrid in (("shock_gsph", "shocktube", 1600),
+                               ("shock_gsph", "shocktube", 4000), ("kh_gsph", "kh", 64),
                                ("sedov_gsph", "sedov", 24)):
         per_update = {gsph: [], plain: []}
         for _ in range(3):

@@ -288,7 +288,7 @@ def test_pressure_ratio_1e5(build, tmp_path):
 
 @pytest.mark.parametrize("changes,completes,phrases", [
     # four times the file's step: completes, the energy off by order unity (measured
-    # +1.6 at t = 0.1): the warning says so
+    # +1.96 at t = 0.1, u up to 9.6): only the warning says so (README: a miss)
     (dict(CourantFac=1.0), True, ["warning: total energy has drifted", "lower CourantFac"]),
     (dict(CourantFac=2.0), False, ["check 'entropy > 0' failed", "lower CourantFac"]),
     # one particle in the right half: its entropy drains (gsph.h), the step shrinks
