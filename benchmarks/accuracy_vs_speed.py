@@ -2,17 +2,20 @@
 
     python benchmarks/accuracy_vs_speed.py [--scene shocktube|kh|sedov|all] [--quick]
                                            [--repeats 3] [--ngrid N ...] [--no-speedup]
+                                           [--options plain GSPH ...]
 
-For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC) and each Ngrid of
-a ladder, the slides' parameter file is run with its own build (sph.variants) and
-recorded: N, steps, particle updates, wall and CPU seconds (user + sys of the run,
-median of --repeats runs, with the spread), threads, and the error against the exact
-solution -- shock tube: L1 of rho, v, P over |x| <= 0.25; Sedov: binned L1 of rho, P,
-v_r inside 1.2 r_s and the shock-radius error (outer half maximum); KH: McNally et
-al. (2012)'s smooth state (kh/kh_mcnally*.param), the mean of |ln M - ln M_ref| over
-0.1 <= t <= 1.5 against the grid-code reference kh/kh_reference.txt (its finest
-column; sph.khmode.reference_error).  Then the 1 -> 2 thread speed-up
-of the plain run at one resolution per scene (1- and 2-thread runs alternating).
+For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, GSPH; --options
+picks some) and each Ngrid of a ladder, the scene's parameter file of that option set
+(the slides' three or, for KH, kh_mcnally*; shock_gsph, kh_mcnally_gsph, sedov_gsph)
+is run with its own build (sph.variants) and recorded: N, steps, particle updates,
+wall and CPU seconds (user + sys of the run, median of --repeats runs, with the
+spread), threads, and the error against the exact solution -- shock tube: L1 of rho,
+v, P over |x| <= 0.25; Sedov: binned L1 of rho, P, v_r inside 1.2 r_s and the
+shock-radius error (outer half maximum); KH: McNally et al. (2012)'s smooth state,
+the mean of |ln M - ln M_ref| over 0.1 <= t <= 1.5 against the grid-code reference
+kh/kh_reference.txt (its finest column; sph.khmode.reference_error).  Then the
+1 -> 2 thread speed-up of the plain run at one resolution per scene (1- and 2-thread
+runs alternating).
 
 Writes benchmarks/results/<scene>.csv (rows for the same options and Ngrid are
 replaced, others kept, so ladders can be run in parts) and the charts
@@ -55,22 +58,28 @@ OPTION_SETS = (("plain", "", 0), ("REDUCEVISC", " -DREDUCEVISC", 1),
                # the same runs with individual time steps (issue 15)
                ("plain IT", " -DINDIVIDUAL_TIMESTEPS", 0),
                ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS", 1),
-               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS", 2))
+               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS", 2),
+               # Godunov SPH (issue 16; it does not combine with individual time steps)
+               ("GSPH", " -DGSPH", 3))
 OPTION_NAMES = [name for name, _, _ in OPTION_SETS]
+# one colour per set of flags, shared by a set and its individual-step twin
+BASE_NAMES = [name for name in OPTION_NAMES if not name.endswith(" IT")]
 
 SCENES = {
     "shocktube": dict(flag="ONE_D_SHOCKTUBE", folder="shocktube",
-                      files=("shocktube", "shock_variable_alpha", "shock_ac"),
+                      files=("shocktube", "shock_variable_alpha", "shock_ac", "shock_gsph"),
                       ladder=(96, 200, 400, 800, 1600, 3200, 4000), quick=(96, 400, 1600),
                       # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
                       # which every loop runs serially
                       speedup=(16000, {}), changes={}),
     # KH: McNally's smooth state, whose mode converges (the slides' sharp one seeds its
     # own billows at every resolution); outputs every 0.05, as the reference's
-    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh_mcnally", "kh_mcnally2", "kh_mcnally3"),
+    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh_mcnally", "kh_mcnally2", "kh_mcnally3",
+                                                    "kh_mcnally_gsph"),
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
-    "sedov": dict(flag="THREE_D_SEDOV", folder="sedov", files=("sedov", "sedov2", "sedov3"),
+    "sedov": dict(flag="THREE_D_SEDOV", folder="sedov",
+                  files=("sedov", "sedov2", "sedov3", "sedov_gsph"),
                   ladder=(16, 24, 32, 48, 64), quick=(16, 24), changes={},
                   # the speed-up run stops at t = 0.01: a quarter of the blast, a third of
                   # the steps of the full run, so that 1-thread runs at 64^3 stay short
@@ -200,9 +209,12 @@ def read_csv(path):
 def merge_csv(path, rows, columns, key, order):
     """The rows of the CSV at `path` with those of the same key(row) replaced by
     `rows`, sorted by order(row); written back, and returned all as text, as the
-    charts read them."""
+    charts read them.  Columns of the file that `columns` no longer has (a former
+    error measure) are kept, empty in the new rows."""
+    old = read_csv(path)
+    columns = tuple(columns) + tuple(k for k in (old[0] if old else {}) if k not in columns)
     new_keys = {key(r) for r in rows}
-    merged = [r for r in read_csv(path) if key(r) not in new_keys] + rows
+    merged = [r for r in old if key(r) not in new_keys] + rows
     merged = sorted(({k: str(r.get(k, "")) for k in columns} for r in merged), key=order)
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns)
@@ -225,17 +237,20 @@ def as_float(row, key):
 
 
 def chart_lines(rows, x, y, xlabel, ylabel, title, out, label_points=False):
-    """A log-log chart with one line per option set (2-thread rows); x and y map a
-    row to a number."""
+    """A log-log chart with one line per option set (its 2-thread rows, or its
+    1-thread rows where it has none, labelled so); x and y map a row to a number."""
     fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
-    for k, (name, _, _) in enumerate(OPTION_SETS):
-        pts = [r for r in rows if r["options"] == name and r["threads"] == "2"]
+    for name, _, _ in OPTION_SETS:
+        mine = [r for r in rows if r["options"] == name]
+        threads = "2" if any(r["threads"] == "2" for r in mine) else "1"
+        pts = [r for r in mine if r["threads"] == threads]
         if not pts:
             continue
         xs, ys = np.array([x(r) for r in pts]), np.array([y(r) for r in pts])
         # the individual-step set beside its global-step twin: same colour, dashed
-        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=f"C{k % 3}",
-                  label=name)
+        colour = f"C{BASE_NAMES.index(name.removesuffix(' IT'))}"
+        label = name if threads == "2" else f"{name} (1 thread)"
+        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=label)
         for r, xv, yv in zip(pts, xs, ys) if label_points else ():
             ax.annotate(r["ngrid"], (xv, yv), textcoords="offset points", xytext=(4, 4),
                         fontsize=7)
@@ -254,7 +269,7 @@ def chart_error(scene, rows):
                 "kh": ("err_mode", "mean |ln M - ln M_ref|, 0.1 <= t <= 1.5")}
     key, label = measures[scene]
     return chart_lines(rows, lambda r: as_float(r, "cpu_s"), lambda r: abs(as_float(r, key)),
-                       "CPU seconds (user + sys, 2 threads)", label,
+                       "CPU seconds (user + sys; 2 threads unless labelled)", label,
                        f"{scene}: error against cost (points labelled by Ngrid)",
                        os.path.join(RESULTS, f"{scene}_error_vs_cpu.png"), label_points=True)
 

@@ -23,6 +23,9 @@ const char *build_options(void)
 #ifdef AC
         " AC"
 #endif
+#ifdef GSPH
+        " GSPH"
+#endif
 #ifdef WENDLAND_C4
         " WENDLAND_C4"
 #endif
@@ -66,7 +69,9 @@ int set_param(struct params *par, const char *name, double value)
         return 1;                                                                        \
     }
     PARAM(Gamma)
+#ifndef GSPH
     PARAM(ArtBulkViscConst)
+#endif
     PARAM(CourantFac)
     PARAM(Nngb)
 #ifdef REDUCEVISC

@@ -18,6 +18,20 @@
 
 #include "sph.h"
 
+/* What the messages of a run gone unstable add about the viscosity: GSPH builds have
+ * none, and there the entropy limit of the step (timestep.c) can shrink it too. */
+#ifdef GSPH
+#define WEAK_VISCOSITY ""
+#define RAISE_VISCOSITY ""
+#define DRAINED_ENTROPY "; a particle expanding into near vacuum (a free end, a lone " \
+                        "particle), whose entropy Godunov SPH's pair work drains, shrinks " \
+                        "the step as well: add particles there or use a periodic box"
+#else
+#define WEAK_VISCOSITY " or the viscosity too weak"
+#define RAISE_VISCOSITY " or raise ArtBulkViscConst"
+#define DRAINED_ENTROPY ""
+#endif
+
 static double wall_seconds(void)
 {
     struct timespec ts;
@@ -98,7 +112,7 @@ static int fail_collapse(struct run_state *s, double dt)
     char msg[256];
     snprintf(msg, sizeof(msg),
              "the time step collapsed to %g (below %g) at step %lld, t = %.10g; "
-             "lower CourantFac or raise ArtBulkViscConst",
+             "lower CourantFac" RAISE_VISCOSITY DRAINED_ENTROPY,
              dt, s->DtMin, s->Step, s->Time);
     return fail(s, RUN_TIMESTEP_COLLAPSE, msg);
 }
@@ -171,8 +185,8 @@ static int report_unhealthy(struct run_state *s, const struct particle *P, int n
               "parameter file";
     } else if (!finite_particle(p)) {
         check = "a field or the energy is NaN or Inf";
-        fix = "the step was too long or the viscosity too weak for this flow: lower "
-              "CourantFac or raise ArtBulkViscConst";
+        fix = "the step was too long" WEAK_VISCOSITY " for this flow: lower CourantFac"
+              RAISE_VISCOSITY;
     } else if (!(p->Density > 0.0)) {
         check = "density > 0";
         fix = "check the initial conditions and Nngb";
@@ -182,7 +196,7 @@ static int report_unhealthy(struct run_state *s, const struct particle *P, int n
         fix = "artificial conduction removed more heat than the particle had: lower "
               "ArtBulkCondConst or CourantFac";
 #else
-        fix = "lower CourantFac";
+        fix = "lower CourantFac" DRAINED_ENTROPY;
 #endif
     }
     s->err.code = RUN_UNPHYSICAL;

@@ -3,16 +3,20 @@
 One table of keys (GADGET-2 style strictness): a missing key, an unknown key, a key
 given twice or a value of the wrong type is an error naming the file, the line and
 the key.  Keys that belong to an OPT flag are required in builds with that flag and
-rejected, with the flag named, in builds without it.  A few keys are optional and
-default to the course's values: the shock tube states and the Sedov blast energy
-(for stress tests); they too belong to their scene's flag.  One optional key is
-left out when it is missing (default ABSENT), so that the runs of the slides echo
-exactly the parameters they always did: RampWidth, which selects McNally et al.'s
-smooth Kelvin-Helmholtz state.
+rejected, with the flag named, in builds without it; a key that a flag makes
+meaningless (ArtBulkViscConst with GSPH) is rejected in builds with that flag.  A few
+keys are optional and default to the course's values: the shock tube states and the
+Sedov blast energy (for stress tests); they too belong to their scene's flag.  One
+optional key is left out when it is missing (default ABSENT), so that the runs of the
+slides echo exactly the parameters they always did: RampWidth, which selects McNally
+et al.'s smooth Kelvin-Helmholtz state.
 """
 from collections import namedtuple
 
-Key = namedtuple("Key", "name kind option check help default", defaults=(None,))
+Key = namedtuple("Key", "name kind option check help default not_with",
+                 defaults=(None, None))
+# why a key does not apply to a build with the flag of its `not_with`
+NOT_WITH_REASON = {"GSPH": "Godunov SPH has no artificial viscosity"}
 
 
 def _within(lo, hi, open_lo=False):
@@ -36,7 +40,8 @@ KEYS = (
         "particles per unit length (in the denser state)"),
     # 1666 (for 1.666) is accepted: the run stops at step 0 on its overflow check
     Key("Gamma", float, None, _within(1.0, 1e4, open_lo=True), "adiabatic index"),
-    Key("ArtBulkViscConst", float, None, _within(0.0, 10.0), "artificial viscosity alpha"),
+    Key("ArtBulkViscConst", float, None, _within(0.0, 10.0), "artificial viscosity alpha",
+        not_with="GSPH"),
     # the leapfrog is unstable well below 2; the stress matrix runs 1.0, 1.5 and 2.0
     Key("CourantFac", float, None, _within(0.0, 2.0, open_lo=True),
         "Courant factor of the time step"),
@@ -66,6 +71,11 @@ KEYS = (
         ABSENT),
 )
 KEYS_BY_NAME = {key.name: key for key in KEYS}
+
+
+def applies(key, options):
+    """Whether a build with the OPT names `options` takes the key."""
+    return (key.option is None or key.option in options) and key.not_with not in options
 
 
 class ParamError(ValueError):
@@ -132,6 +142,11 @@ def read_params(path, options):
             raise ParamError(f"{here}: key '{name}' needs a build with -D{key.option}: "
                              f"uncomment 'OPT += -D{key.option}' in the Makefile and run "
                              "make, or remove the line")
+        if key.not_with in options:
+            raise ParamError(f"{here}: key '{name}' does not apply to a -D{key.not_with} "
+                             f"build ({NOT_WITH_REASON[key.not_with]}): remove the line, "
+                             f"or comment out 'OPT += -D{key.not_with}' in the Makefile "
+                             "and run make")
         try:
             value = _convert(text_value, key.kind)
         except ValueError:
@@ -147,7 +162,7 @@ def read_params(path, options):
             continue
         if key.default is not None and key.option in options:
             values[key.name] = key.default
-        if key.name not in values and (key.option is None or key.option in options):
+        if key.name not in values and applies(key, options):
             extra = f" (a -D{key.option} build needs it)" if key.option else ""
             raise ParamError(f"{path}: key '{key.name}' is missing{extra}: add a line "
                              f"'{key.name} <value>' ({key.help})")

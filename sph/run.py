@@ -229,7 +229,8 @@ def conserved(particles, gamma):
         energy = np.sum(energies)
     if not (np.isfinite(energy) and np.all(np.isfinite(momentum))):
         raise RuntimeError("the total energy or momentum overflows: the run has blown up. "
-                           "Likely fix: lower CourantFac or raise ArtBulkViscConst")
+                           "Likely fix: lower CourantFac (or, in a build with a viscosity, "
+                           "raise ArtBulkViscConst)")
     return np.sum(m), momentum, energy
 
 
