@@ -1,7 +1,8 @@
 """Individual time steps against the global step (issue 15).
 
     python benchmarks/timesteps.py [--part sedov scaling tube kh big] [--repeats 3]
-                                   [--big-repeats 1] [--sets plain REDUCEVISC ...]
+                                   [--big-repeats 1] [--big-threads 1]
+                                   [--sets plain REDUCEVISC ...]
                                    [--sedov-ngrid 32 64] [--scaling-ngrid 16 24 ...]
 
 Every run is the slides' parameter file (sph.variants builds, the CLI as a user runs
@@ -48,9 +49,9 @@ SCALING_NGRID = (16, 24, 32, 48, 64, 96)
 BIG_NGRID = 64  # from here on one repeat (--big-repeats)
 
 
-def run(part, scene, options, ngrid, repeats, name=None, changes=None):
-    """One row: the run `repeats` times on 1 thread, medians, and its errors; `name`
-    another parameter file of the scene than the benchmark's, `changes` to it."""
+def run(part, scene, options, ngrid, repeats, name=None, changes=None, threads=1):
+    """One row: the run `repeats` times on `threads` threads, medians, and its errors;
+    `name` another parameter file of the scene than the benchmark's, `changes` to it."""
     build = bench.build_for(scene, options)
     params = bench.param_values(scene, options, ngrid, name)
     params.update(changes or {})
@@ -58,13 +59,13 @@ def run(part, scene, options, ngrid, repeats, name=None, changes=None):
     with tempfile.TemporaryDirectory(prefix="sphsteps_") as folder:
         write_params(os.path.join(folder, "run.param"), params)
         for _ in range(repeats):
-            wall, cpu, steps, npart, updates, rss = bench.timed_run(build, folder, 1)
+            wall, cpu, steps, npart, updates, rss = bench.timed_run(build, folder, threads)
             walls.append(wall)
             cpus.append(cpu)
             sizes.append(rss)
         log = np.loadtxt(os.path.join(folder, "run_conservation.txt"), ndmin=2)
         row = dict(part=part, scene=scene, options=options, ngrid=ngrid, n=npart,
-                   steps=steps, updates=updates, threads=1, repeats=repeats,
+                   steps=steps, updates=updates, threads=threads, repeats=repeats,
                    wall_s=statistics.median(walls), wall_min=min(walls),
                    wall_max=max(walls), cpu_s=statistics.median(cpus), cpu_min=min(cpus),
                    cpu_max=max(cpus), max_rss_mb=max(sizes) / 1e6, energy_drift=log[-1, -1])
@@ -126,7 +127,7 @@ def part_kh(args):
 
 
 def part_big(args):
-    return [run("big", "sedov", "plain IT", 128, args.big_repeats)]
+    return [run("big", "sedov", "plain IT", 128, args.big_repeats, threads=args.big_threads)]
 
 
 PARTS = {"sedov": part_sedov, "scaling": part_scaling, "tube": part_tube, "kh": part_kh,
@@ -173,6 +174,8 @@ def main(argv=None):
     parser.add_argument("--part", nargs="+", choices=list(PARTS), default=list(PARTS))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--big-repeats", type=int, default=1)
+    parser.add_argument("--big-threads", type=int, default=1,
+                        help="threads of the 128^3 run (the other parts run on 1)")
     parser.add_argument("--sets", nargs="+", choices=[p[0] for p in PAIRS],
                         default=[p[0] for p in PAIRS],
                         help="the option sets of the sedov part (each with and without IT)")
