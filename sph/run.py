@@ -37,6 +37,11 @@ RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc
 INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
+# ... and the one that stops the run: every scheme here keeps the total energy to about
+# 1e-3 (README, stress matrix); a change by half of it is no discretisation error but
+# an integration that has failed (GSPH at CourantFac 1.0 more than doubles it while
+# every field stays finite and positive)
+ENERGY_STOP = 0.5
 NEIGHBOUR_WARNING = 4.0  # neighbour counts off Nngb by more than this factor: warning
 
 # Parameter-file names and output bases that give away the scene they were made for.
@@ -316,6 +321,14 @@ class Warnings:
                             "particle distribution is far from uniform (check the ICs)")
 
 
+def check_energy(drift, time):
+    """Stop a run whose total energy has changed by more than ENERGY_STOP."""
+    if abs(drift) > ENERGY_STOP:
+        raise RuntimeError(f"the total energy has changed by {drift:+.2e} by t = {time:g} "
+                           f"(more than {ENERGY_STOP:g} of it): the time integration has "
+                           "failed; lower CourantFac")
+
+
 def run(param_path, restart=None, stream=sys.stdout):
     """Run the parameter file with the compiled core (or continue from the snapshot
     `restart`); returns the last snapshot's path."""
@@ -362,6 +375,7 @@ def run(param_path, restart=None, stream=sys.stdout):
                     drift = log.add(times[k], sim.step, *conserved(particles, gamma))
                     done = path
                 report(stream, times[k], sim, start, drift, path, len(particles))
+                check_energy(drift, times[k])
                 warnings.check(particles, drift, times[k])
     except Interrupted as sig:
         last = f"the last complete snapshot is {done}" if done else "no snapshot was written"

@@ -287,9 +287,9 @@ def test_pressure_ratio_1e5(build, tmp_path):
 
 
 @pytest.mark.parametrize("changes,completes,phrases", [
-    # four times the file's step: completes, the energy off by order unity (measured
-    # +1.96 at t = 0.1, u up to 9.6): only the warning says so (README: a miss)
-    (dict(CourantFac=1.0), True, ["warning: total energy has drifted", "lower CourantFac"]),
+    # four times the file's step: every field stays finite and positive, but the energy
+    # grows (+1.96 by t = 0.1 when it was let run): the run stops once it is off by half
+    (dict(CourantFac=1.0), False, ["total energy has changed", "lower CourantFac"]),
     (dict(CourantFac=2.0), False, ["check 'entropy > 0' failed", "lower CourantFac"]),
     # one particle in the right half: its entropy drains (gsph.h), the step shrinks
     (dict(RightDensity=1e-3, RightPressure=1e-4, Ngrid=2000), False,
