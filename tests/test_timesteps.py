@@ -136,7 +136,9 @@ def test_shock_tube_energy_and_momentum(build, tmp_path):
 
 
 @pytest.mark.parametrize("change, phrase", [
-    (dict(CourantFac=2.0), "time step collapsed"),
+    # the run runs away (E/E0 - 1 = +271 at the first output, t = 0.01) before any
+    # step collapses: the energy check stops it
+    (dict(CourantFac=2.0), "total energy has changed"),
     (dict(Gamma=1666.666666666667), "check 'a field or the energy is NaN or Inf' failed at step 0"),
 ], ids=["CourantFac2", "Gamma1666"])
 def test_stress_cases_stop_with_their_cause(build, tmp_path, change, phrase):
