@@ -8,8 +8,8 @@ max |P - p*| / p* within +-0.036 of the exact contact, and the convergence order
 (log-log fit).  stress: the stress matrix's cases that apply to a GSPH build (pressure
 ratio 1e5, near vacuum, CourantFac 1.0 and 2.0, Gamma 1666), each one's exit status,
 sph's messages and a check of every regular snapshot (finite; rho, u, P, h, A > 0).
-sedov: sedov_gsph, sedov, sedov3 at Ngrid 32 (or --ngrid), the accuracy benchmark's
-errors and the energy drift.  kh: kh_gsph, kh, kh2, kh3 and kh_mcnally_gsph at Ngrid
+sedov: sedov_gsph, sedov, sedov3 (or --sedov-files) at Ngrid 32 (or --ngrid), the
+accuracy benchmark's errors and the energy drift.  kh: kh_gsph, kh, kh2, kh3 and kh_mcnally_gsph at Ngrid
 64 (or --ngrid) to t = 2: M(t), the interface pressure spread (sph.khmode.analyse), the
 error against kh/kh_reference.txt for McNally's state.  cost: CPU seconds per particle
 update of GSPH and plain runs, alternating, 3 each (tube 1600 and 4000, KH 64,
@@ -133,9 +133,9 @@ def part_stress():
                 print("   ", line)
 
 
-def part_sedov(ngrids):
+def part_sedov(ngrids, names):
     for ngrid in ngrids:
-        for name in ("sedov_gsph", "sedov", "sedov3"):
+        for name in names:
             with tempfile.TemporaryDirectory(prefix="gsph_") as folder:
                 (_, cpu, steps, npart, _, _), params = run(name, folder, Ngrid=ngrid)
                 err = avs.errors("sedov", folder, params)
@@ -187,6 +187,9 @@ def main(argv=None):
     parser.add_argument("--part", nargs="+", default=["tube", "stress"],
                         choices=["tube", "stress", "sedov", "kh", "cost"])
     parser.add_argument("--ngrid", type=int, nargs="+", help="Ngrid of tube, sedov, kh")
+    parser.add_argument("--sedov-files", nargs="+", default=["sedov_gsph", "sedov", "sedov3"],
+                        choices=["sedov_gsph", "sedov", "sedov3"],
+                        help="the parameter files of the sedov part")
     args = parser.parse_args(argv)
     for part in args.part:
         print(f"== {part}", flush=True)
@@ -195,7 +198,7 @@ def main(argv=None):
         elif part == "stress":
             part_stress()
         elif part == "sedov":
-            part_sedov(args.ngrid or [32])
+            part_sedov(args.ngrid or [32], args.sedov_files)
         elif part == "kh":
             part_kh(args.ngrid or [64])
         else:
