@@ -1,6 +1,7 @@
 /* gsph.h -- Godunov SPH (Inutsuka 2002, JCP 179, 238): the scheme's pieces of the
  * force loop of hydro.c in a -DGSPH build, called by hydro.c's pair loop in place of
- * the standard SPH ones (the loop, the neighbour blocks and the lane sums are shared).
+ * the standard SPH ones (the loop, the blocks' geometry, load_lane, and the lane sums
+ * are shared).
  *
  * Each pair (i, j) is a 1-D Riemann problem along e = (x_i - x_j)/r at the midpoint:
  * j is its left state, i its right, each reconstructed to the midpoint from the
@@ -99,13 +100,11 @@ static inline double along_axis(const double s[NSHEAR], const double e[DIM])
 #endif
 }
 
-/* LANES neighbours j of particle i; lanes past the last neighbour repeat it with
- * zero mass, which adds nothing to any sum. */
+/* LANES neighbours j of particle i */
 struct neighbour_block {
-    double dx[DIM][LANES]; /* x_i - x_j */
-    double dv[DIM][LANES]; /* v_i - v_j */
+    struct block_geometry geo;
     double Hinv[LANES], ForceNorm[LANES], Volume[LANES], VolumeSpread[LANES];
-    double Density[LANES], Pressure[LANES], SoundSpeed[LANES], Mass[LANES];
+    double Density[LANES], Pressure[LANES], SoundSpeed[LANES];
     double GradDensity[DIM][LANES], GradPressure[DIM][LANES];
     double Shear[LANES][NSHEAR];
 };
@@ -122,10 +121,8 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
                        const int *idx, int m, struct neighbour_block *b)
 {
     for (int l = 0; l < LANES; l++) {
-        const struct hydro_input *pj = &in[idx[MIN(l, m - 1)]];
+        const struct hydro_input *pj = load_lane(in, pi, idx, m, l, &b->geo);
         for (int d = 0; d < DIM; d++) {
-            b->dx[d][l] = nearest_image(pi->Pos[d] - pj->Pos[d]);
-            b->dv[d][l] = pi->VelPred[d] - pj->VelPred[d];
             b->GradDensity[d][l] = pj->GradDensity[d];
             b->GradPressure[d][l] = pj->GradPressure[d];
         }
@@ -138,7 +135,6 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
         b->Density[l] = pj->Density;
         b->Pressure[l] = pj->Pressure;
         b->SoundSpeed[l] = pj->SoundSpeed;
-        b->Mass[l] = l < m ? pj->Mass : 0.0;
     }
 }
 
@@ -173,12 +169,12 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
     for (int l = 0; l < LANES; l++) {
         double r2 = 0.0;
         for (int d = 0; d < DIM; d++)
-            r2 += b->dx[d][l] * b->dx[d][l];
+            r2 += b->geo.dx[d][l] * b->geo.dx[d][l];
         double r = sqrt(r2), rinv = 1.0 / r, e[DIM], w = 0.0;
         double rho_i = 0.0, rho_j = 0.0, p_i = 0.0, p_j = 0.0; /* slopes along e */
         for (int d = 0; d < DIM; d++) {
-            e[d] = b->dx[d][l] * rinv;
-            w += b->dv[d][l] * e[d];
+            e[d] = b->geo.dx[d][l] * rinv;
+            w += b->geo.dv[d][l] * e[d];
             rho_i += pi->GradDensity[d] * e[d];
             rho_j += b->GradDensity[d][l] * e[d];
             p_i += pi->GradPressure[d] * e[d];
@@ -212,7 +208,7 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
         double dwj = b->ForceNorm[l] * kernel_shape_deriv(r * b->Hinv[l]);
         double g = (dm * dm + c * c * pi->VolumeSpread) * dwi +
                    (dm * dm + c * c * b->VolumeSpread[l]) * dwj;
-        double fac = b->Mass[l] * p_star * g;
+        double fac = b->geo.Mass[l] * p_star * g;
         for (int d = 0; d < DIM; d++)
             s->acc[d][l] -= fac * e[d];
         s->du[l] += fac * (u_r - u_star); /* v_i . e - u* */

@@ -10,8 +10,8 @@
  * plus, with AC, Price (2008) conduction  du_i/dt = sum_j m_j/rhobar_ij alpha_c v_sig^u
  * (u_i - u_j) rhat_ij . grad_i Wbar_ij,  v_sig^u = sqrt(|P_i - P_j| / rhobar_ij).
  *
- * With -DGSPH the pairs are Godunov SPH's instead (gsph.h): the loop, the blocks of
- * neighbours and the lane sums below are the same.
+ * With -DGSPH the pairs are Godunov SPH's instead (gsph.h): the loop, the blocks'
+ * geometry (load_lane) and the lane sums below are the same.
  *
  * Gather form: the loop over i writes only particle i, so results do not depend on the
  * thread count.  Each pair term is the same expression seen from i and from j with
@@ -56,19 +56,39 @@ static double lane_max(const double x[LANES])
     return most;
 }
 
-/* The scheme's pieces of the loop: what a block of neighbours holds, the pair
+/* What a block of LANES neighbours j of particle i holds in every scheme; lanes past
+ * the last neighbour repeat it with zero mass, which adds nothing to any sum. */
+struct block_geometry {
+    double dx[DIM][LANES]; /* x_i - x_j */
+    double dv[DIM][LANES]; /* v_i - v_j */
+    double Mass[LANES];
+};
+
+/* Lane l of a block: the l-th of the m neighbours idx[] of particle i into g; returns
+ * that neighbour, whose scheme's own fields the caller copies. */
+static inline const struct hydro_input *load_lane(const struct hydro_input *in,
+                                                  const struct hydro_input *pi, const int *idx,
+                                                  int m, int l, struct block_geometry *g)
+{
+    const struct hydro_input *pj = &in[idx[MIN(l, m - 1)]];
+    for (int d = 0; d < DIM; d++) {
+        g->dx[d][l] = nearest_image(pi->Pos[d] - pj->Pos[d]);
+        g->dv[d][l] = pi->VelPred[d] - pj->VelPred[d];
+    }
+    g->Mass[l] = l < m ? pj->Mass : 0.0;
+    return pj;
+}
+
+/* The scheme's pieces of the loop: what else a block of neighbours holds, the pair
  * arithmetic, what a particle sums and its rates at the end. */
 #ifdef GSPH
 #include "gsph.h" /* Godunov SPH (Inutsuka 2002) */
 #else
-/* LANES neighbours j of particle i; lanes past the last neighbour repeat it with
- * zero mass, which adds nothing to any sum. */
+/* LANES neighbours j of particle i */
 struct neighbour_block {
-    double dx[DIM][LANES]; /* x_i - x_j */
-    double dv[DIM][LANES]; /* v_i - v_j */
+    struct block_geometry geo;
     double Hinv[LANES], DwNorm[LANES], PresTerm[LANES];
     double Density[LANES], SoundSpeed[LANES], Balsara[LANES];
-    double Mass[LANES];
 #ifdef REDUCEVISC
     double AlphaPred[LANES];
 #endif
@@ -93,18 +113,13 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
                        const int *idx, int m, struct neighbour_block *b)
 {
     for (int l = 0; l < LANES; l++) {
-        const struct hydro_input *pj = &in[idx[MIN(l, m - 1)]];
-        for (int d = 0; d < DIM; d++) {
-            b->dx[d][l] = nearest_image(pi->Pos[d] - pj->Pos[d]);
-            b->dv[d][l] = pi->VelPred[d] - pj->VelPred[d];
-        }
+        const struct hydro_input *pj = load_lane(in, pi, idx, m, l, &b->geo);
         b->Hinv[l] = pj->Hinv;
         b->DwNorm[l] = pj->DwNorm;
         b->PresTerm[l] = pj->PresTerm;
         b->Density[l] = pj->Density;
         b->SoundSpeed[l] = pj->SoundSpeed;
         b->Balsara[l] = pj->Balsara;
-        b->Mass[l] = l < m ? pj->Mass : 0.0;
 #ifdef REDUCEVISC
         b->AlphaPred[l] = pj->AlphaPred;
 #endif
@@ -122,14 +137,14 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
     for (int l = 0; l < LANES; l++) {
         double r2 = 0.0;
         for (int d = 0; d < DIM; d++)
-            r2 += b->dx[d][l] * b->dx[d][l];
+            r2 += b->geo.dx[d][l] * b->geo.dx[d][l];
         double r = sqrt(r2);
         double dwi = pi->DwNorm * kernel_shape_deriv(r * pi->Hinv);
         double dwj = b->DwNorm[l] * kernel_shape_deriv(r * b->Hinv[l]);
         double dwbar = 0.5 * (dwi + dwj), rinv = 1.0 / r;
         double w = 0.0;
         for (int d = 0; d < DIM; d++)
-            w += b->dv[d][l] * b->dx[d][l];
+            w += b->geo.dv[d][l] * b->geo.dx[d][l];
         w *= rinv;
 
         /* approach speed -min(0, w), by arithmetic: a branch on the sign of w would be
@@ -147,15 +162,15 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
 #endif
         double visc = alpha * 0.5 * vsig * approach * rhobar_inv * balsara;
 
-        double fac = b->Mass[l] * (pi->PresTerm * dwi + b->PresTerm[l] * dwj + visc * dwbar) * rinv;
+        double fac = b->geo.Mass[l] * (pi->PresTerm * dwi + b->PresTerm[l] * dwj + visc * dwbar) * rinv;
         for (int d = 0; d < DIM; d++)
-            s->acc[d][l] -= fac * b->dx[d][l];
-        s->dt_entropy[l] += b->Mass[l] * visc * w * dwbar;
+            s->acc[d][l] -= fac * b->geo.dx[d][l];
+        s->dt_entropy[l] += b->geo.Mass[l] * visc * w * dwbar;
 
 #ifdef AC
         double ui = pi->Pressure / pi->Density, uj = b->Pressure[l] / b->Density[l]; /* (gamma-1) u */
         double vsig_u = sqrt(fabs(pi->Pressure - b->Pressure[l]) * rhobar_inv);
-        s->du_cond[l] += b->Mass[l] * rhobar_inv * par->ArtBulkCondConst * vsig_u * (ui - uj) * dwbar;
+        s->du_cond[l] += b->geo.Mass[l] * rhobar_inv * par->ArtBulkCondConst * vsig_u * (ui - uj) * dwbar;
 #endif
     }
 }
