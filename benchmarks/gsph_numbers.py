@@ -9,9 +9,9 @@ max |P - p*| / p* within +-0.036 of the exact contact, and the convergence order
 ratio 1e5, near vacuum, CourantFac 1.0 and 2.0, Gamma 1666), each one's exit status,
 sph's messages and a check of every regular snapshot (finite; rho, u, P, h, A > 0).
 sedov: sedov_gsph, sedov, sedov3 (or --sedov-files) at Ngrid 32 (or --ngrid), the
-accuracy benchmark's errors and the energy drift.  kh: kh_gsph, kh, kh2, kh3 and kh_mcnally_gsph at Ngrid
-64 (or --ngrid) to t = 2: M(t), the interface pressure spread (sph.khmode.analyse), the
-error against kh/kh_reference.txt for McNally's state.  cost: CPU seconds per particle
+accuracy benchmark's errors and the energy drift.  kh: kh_gsph, kh, kh2, kh3 and
+kh_mcnally_gsph at Ngrid 64 (or --ngrid) to t = 2: M(t), the interface pressure spread
+(sph.khmode.analyse), the error against kh/kh_reference.txt for McNally's state.  cost: CPU seconds per particle
 update of GSPH and plain runs, alternating, 3 each (tube 1600 and 4000, KH 64,
 Sedov 24).
 Every run is 1 thread, with its own build (sph.variants, benchmarks/.builds).  Sedov

@@ -383,7 +383,7 @@ def run(param_path, restart=None, stream=sys.stdout):
         where = f" at t = {sim.time:.6g}, step {sim.step}" if sim else ""
         print(f"\nsph: stopped by {sig}{where}: {last}{hint}", file=sys.stderr)
         raise
-    except RuntimeError as err:  # RunError from the core
+    except RuntimeError as err:  # the core's RunError, or a check here (overflow, energy)
         crash = write_crash(particles, base, sim, start_time, sph, params, dim, err)
         raise RunStopped(f"{err}\nsph: the state at the stop is in {crash}.") from None
     return done
