@@ -2,35 +2,43 @@
 
     python benchmarks/accuracy_vs_speed.py [--scene shocktube|kh|sedov|all] [--quick]
                                            [--repeats 3] [--ngrid N ...] [--no-speedup]
-                                           [--options plain GSPH ...]
+                                           [--options plain GSPH ...] [--threads 1]
+                                           [--max-ngrid GSPH 32 ...]
 
-For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, GSPH; --options
-picks some) and each Ngrid of a ladder, the scene's parameter file of that option set
-(the slides' three or, for KH, kh_mcnally*; shock_gsph, kh_mcnally_gsph, sedov_gsph)
-is run with its own build (sph.variants) and recorded: N, steps, particle updates,
-wall and CPU seconds (user + sys of the run, median of --repeats runs, with the
-spread), threads, and the error against the exact solution -- shock tube: L1 of rho,
-v, P over |x| <= 0.25; Sedov: binned L1 of rho, P, v_r inside 1.2 r_s and the
-shock-radius error (outer half maximum); KH: McNally et al. (2012)'s smooth state,
-the mean of |ln M - ln M_ref| over 0.1 <= t <= 1.5 against the grid-code reference
-kh/kh_reference.txt (its finest column; sph.khmode.reference_error).  Then the
-1 -> 2 thread speed-up of the plain run at one resolution per scene (1- and 2-thread
-runs alternating).
+For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, REDUCEVISC + AC +
+WENDLAND_C4, the first three with individual time steps, GSPH; --options picks some)
+and each Ngrid of a ladder (--max-ngrid cuts a set's ladder short), the scene's
+parameter file of that option set (SCENES[scene]["files"]; a set without one is
+skipped, and the output says so) is run with its own build (sph.variants) and
+recorded: N, steps, particle updates, wall and CPU seconds (user + sys of the run,
+median of --repeats runs, with the spread), threads, and the error against the exact
+solution -- shock tube: L1 of rho, v, P over |x| <= 0.25; Sedov: binned L1 of rho, P,
+v_r inside 1.2 r_s and the shock-radius error (outer half maximum); KH: McNally et al.
+(2012)'s smooth state, the mean of |ln M - ln M_ref| over 0.1 <= t <= 1.5 against the
+grid-code reference kh/kh_reference.txt (its finest column;
+sph.khmode.reference_error).  Every file's OPT line is checked against its set's flags:
+the first comment line `% build: OPT += ...`, or the slides' for their own files.
+Then the 1 -> 2 thread speed-up of the plain run at one resolution per scene (1- and
+2-thread runs alternating).
 
-Writes benchmarks/results/<scene>.csv (rows for the same options and Ngrid are
-replaced, others kept, so ladders can be run in parts) and the charts
-benchmarks/results/<scene>_error_vs_cpu.png, <scene>_cost.png, and speedup.csv with
-speedup.png.
+Writes, after every run, benchmarks/results/<scene>.csv with this invocation's rows
+only (machine speed differs from day to day, so one chart holds one run's
+measurements; a ladder cut short is still one run), <scene>.meta.json (date, machine,
+command, threads, load averages) and the charts <scene>_error_vs_cpu.png,
+<scene>_cost.png with those as a footnote; and speedup.csv with speedup.png.
 Timings are never part of the tests.
 """
 import argparse
 import csv
 import os
+import json
 import platform
+import shlex
 import statistics
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 
 import numpy as np
@@ -42,6 +50,7 @@ import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 
 from sph import khmode, riemann, sedov_exact  # noqa: E402
 from sph.compare import l1_1d, radial_errors, shock_radius_estimates  # noqa: E402
@@ -52,34 +61,54 @@ from sph.variants import built  # noqa: E402
 RESULTS = os.path.join(ROOT, "benchmarks", "results")
 SPEEDUP_CSV = os.path.join(RESULTS, "speedup.csv")
 BUILD_FOLDER = os.path.join(ROOT, "benchmarks", ".builds")
-# (name, OPT flags beyond the scene's, which of the scene's parameter files it runs)
-OPTION_SETS = (("plain", "", 0), ("REDUCEVISC", " -DREDUCEVISC", 1),
-               ("REDUCEVISC+AC", " -DREDUCEVISC -DAC", 2),
+# (name, OPT flags beyond the scene's)
+OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"),
+               ("REDUCEVISC+AC", " -DREDUCEVISC -DAC"),
+               # the best KH set (README, "Kelvin-Helmholtz against a grid code")
+               ("REDUCEVISC+AC+WENDLAND_C4", " -DREDUCEVISC -DAC -DWENDLAND_C4"),
                # the same runs with individual time steps (issue 15)
-               ("plain IT", " -DINDIVIDUAL_TIMESTEPS", 0),
-               ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS", 1),
-               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS", 2),
+               ("plain IT", " -DINDIVIDUAL_TIMESTEPS"),
+               ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS"),
+               ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS"),
                # Godunov SPH (issue 16; it does not combine with individual time steps)
-               ("GSPH", " -DGSPH", 3))
-OPTION_NAMES = [name for name, _, _ in OPTION_SETS]
+               ("GSPH", " -DGSPH"))
+OPTION_NAMES = [name for name, _ in OPTION_SETS]
 # one colour per set of flags, shared by a set and its individual-step twin
 BASE_NAMES = [name for name in OPTION_NAMES if not name.endswith(" IT")]
+# The slides' own parameter files carry no build line (DESIGN, "Parameter files"):
+# their OPT lines are the slides'.
+SLIDES_OPT = {"shocktube": "-DONE_D_SHOCKTUBE",
+              "shock_variable_alpha": "-DONE_D_SHOCKTUBE -DREDUCEVISC",
+              "shock_ac": "-DONE_D_SHOCKTUBE -DREDUCEVISC -DAC",
+              "kh": "-DTWO_D_KH", "kh2": "-DTWO_D_KH -DREDUCEVISC",
+              "kh3": "-DTWO_D_KH -DREDUCEVISC -DAC",
+              "sedov": "-DTHREE_D_SEDOV", "sedov2": "-DTHREE_D_SEDOV -DREDUCEVISC",
+              "sedov3": "-DTHREE_D_SEDOV -DREDUCEVISC -DAC"}
 
 SCENES = {
     "shocktube": dict(flag="ONE_D_SHOCKTUBE", folder="shocktube",
-                      files=("shocktube", "shock_variable_alpha", "shock_ac", "shock_gsph"),
+                      files={"plain": "shocktube", "REDUCEVISC": "shock_variable_alpha",
+                             "REDUCEVISC+AC": "shock_ac", "plain IT": "shocktube_it",
+                             "REDUCEVISC IT": "shock_variable_alpha_it",
+                             "REDUCEVISC+AC IT": "shock_ac_it", "GSPH": "shock_gsph"},
                       ladder=(96, 200, 400, 800, 1600, 3200, 4000), quick=(96, 400, 1600),
                       # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
                       # which every loop runs serially
                       speedup=(16000, {}), changes={}),
     # KH: McNally's smooth state, whose mode converges (the slides' sharp one seeds its
     # own billows at every resolution); outputs every 0.05, as the reference's
-    "kh": dict(flag="TWO_D_KH", folder="kh", files=("kh_mcnally", "kh_mcnally2", "kh_mcnally3",
-                                                    "kh_mcnally_gsph"),
+    "kh": dict(flag="TWO_D_KH", folder="kh",
+               files={"plain": "kh_mcnally", "REDUCEVISC": "kh_mcnally2",
+                      "REDUCEVISC+AC": "kh_mcnally3",
+                      "REDUCEVISC+AC+WENDLAND_C4": "kh_mcnally_wendland",
+                      "plain IT": "kh_mcnally_it", "REDUCEVISC IT": "kh_mcnally2_it",
+                      "REDUCEVISC+AC IT": "kh_mcnally3_it", "GSPH": "kh_mcnally_gsph"},
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
     "sedov": dict(flag="THREE_D_SEDOV", folder="sedov",
-                  files=("sedov", "sedov2", "sedov3", "sedov_gsph"),
+                  files={"plain": "sedov", "REDUCEVISC": "sedov2", "REDUCEVISC+AC": "sedov3",
+                         "plain IT": "sedov_it", "REDUCEVISC IT": "sedov2_it",
+                         "REDUCEVISC+AC IT": "sedov3_it", "GSPH": "sedov_gsph"},
                   ladder=(16, 24, 32, 48, 64), quick=(16, 24), changes={},
                   # the speed-up run stops at t = 0.01: a quarter of the blast, a third of
                   # the steps of the full run, so that 1-thread runs at 64^3 stay short
@@ -93,7 +122,32 @@ COLUMNS = ("scene", "options", "ngrid", "n", "steps", "updates", "threads", "rep
 
 
 def option_set_flags(name):
-    return next(flags for o, flags, _ in OPTION_SETS if o == name)
+    return dict(OPTION_SETS)[name]
+
+
+def opt_line(scene, name):
+    """The OPT flags that the scene's parameter file `name` names: its first comment
+    line `% build: OPT += -D... (why)`, or the slides' for their own files."""
+    with open(os.path.join(ROOT, SCENES[scene]["folder"], name + ".param")) as f:
+        first = f.readline()
+    if first.startswith("% build:"):
+        return " ".join(w for w in first.split("(")[0].split() if w.startswith("-D"))
+    if name in SLIDES_OPT:
+        return SLIDES_OPT[name]
+    raise ValueError(f"{SCENES[scene]['folder']}/{name}.param names no OPT line")
+
+
+def parameter_file(scene, options):
+    """The name of the scene's parameter file for the option set (None if it has
+    none), checked to name exactly the set's OPT flags."""
+    name = SCENES[scene]["files"].get(options)
+    if name is None:
+        return None
+    wanted = set(f"-D{SCENES[scene]['flag']}{option_set_flags(options)}".split())
+    if set(opt_line(scene, name).split()) != wanted:
+        raise ValueError(f"{name}.param names '{opt_line(scene, name)}', "
+                         f"not the flags of {options}")
+    return name
 
 
 def build_for(scene, options):
@@ -105,12 +159,11 @@ def param_values(scene, options, ngrid, name=None):
     """The scene's parameter file for the option set (or the file `name` of the scene's
     folder), with the benchmark's changes."""
     spec = SCENES[scene]
-    name = name or spec["files"][next(k for o, _, k in OPTION_SETS if o == options)]
+    name = name or parameter_file(scene, options)
     opts = {spec["flag"]} | set(option_set_flags(options).replace("-D", "").split())
     params = read_params(os.path.join(ROOT, spec["folder"], name + ".param"), opts)
     params.update(spec["changes"], Ngrid=ngrid, OutputFileBase="run")
     return params
-
 
 
 def timed_run(build, folder, threads):
@@ -223,10 +276,47 @@ def merge_csv(path, rows, columns, key, order):
     return merged
 
 
-def merge_ladder(scene, rows):
-    return merge_csv(os.path.join(RESULTS, f"{scene}.csv"), rows, COLUMNS,
-                     key=lambda r: (r["options"], str(r["ngrid"]), str(r["threads"])),
-                     order=lambda r: (r["options"], int(r["threads"]), int(r["ngrid"])))
+def write_ladder(scene, rows):
+    """This run's rows, and nothing else, as the scene's CSV; returned as text, as the
+    charts read them."""
+    text = [{k: str(r.get(k, "")) for k in COLUMNS} for r in rows]
+    with open(os.path.join(RESULTS, f"{scene}.csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(text)
+    return text
+
+
+def cpu_model():
+    with open("/proc/cpuinfo") as f:
+        names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+    return names[0] if names else platform.processor() or platform.machine()
+
+
+def run_meta(args, argv):
+    """What a run's numbers depend on besides the code: date, machine, command."""
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                            capture_output=True, text=True).stdout.strip()
+    return dict(started=time.strftime("%Y-%m-%d %H:%M:%S %Z"), cpu=cpu_model(),
+                cores=os.cpu_count(), threads=args.threads, repeats=args.repeats,
+                command=shlex.join(["python", "benchmarks/accuracy_vs_speed.py", *argv]),
+                commit=commit, load_before=os.getloadavg()[0], failed=[], skipped=[])
+
+
+def write_meta(scene, meta):
+    """The run's meta data beside the CSV, with the time and load of this write."""
+    meta.update(written=time.strftime("%Y-%m-%d %H:%M:%S %Z"), load_after=os.getloadavg()[0])
+    path = os.path.join(RESULTS, f"{scene}.meta.json")
+    with open(path, "w") as f:
+        json.dump(meta, f, indent=1)
+    return path
+
+
+def footnote(meta):
+    return (f"{meta['started']} to {meta['written'][11:]}, {meta['cores']} cores "
+            f"{meta['cpu']}, {meta['threads']} thread(s), {meta['repeats']} repeat(s), "
+            f"load {meta['load_before']:.2f} before, {meta['load_after']:.2f} at the end\n"
+            + textwrap.fill(f"{meta['command']} (commit {meta['commit']})", 150))
 
 
 def as_float(row, key):
@@ -236,50 +326,56 @@ def as_float(row, key):
         return float("nan")
 
 
-def chart_lines(rows, x, y, xlabel, ylabel, title, out, label_points=False):
-    """A log-log chart with one line per option set (its 2-thread rows, or its
-    1-thread rows where it has none, labelled so); x and y map a row to a number."""
-    fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
-    for name, _, _ in OPTION_SETS:
-        mine = [r for r in rows if r["options"] == name]
-        threads = "2" if any(r["threads"] == "2" for r in mine) else "1"
-        pts = [r for r in mine if r["threads"] == threads]
+def chart_lines(rows, x, y, xlabel, ylabel, title, out, meta, label_points=False):
+    """A log-log chart with one line per option set of one run's rows, the run's date,
+    machine and command as its footnote; x and y map a row to a number."""
+    fig, ax = plt.subplots(figsize=(8.5, 5), layout="constrained")
+    for name in OPTION_NAMES:
+        pts = [r for r in rows if r["options"] == name]
         if not pts:
             continue
         xs, ys = np.array([x(r) for r in pts]), np.array([y(r) for r in pts])
         # the individual-step set beside its global-step twin: same colour, dashed
         colour = f"C{BASE_NAMES.index(name.removesuffix(' IT'))}"
-        label = name if threads == "2" else f"{name} (1 thread)"
-        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=label)
+        ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=name)
         for r, xv, yv in zip(pts, xs, ys) if label_points else ():
             ax.annotate(r["ngrid"], (xv, yv), textcoords="offset points", xytext=(4, 4),
                         fontsize=7)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    ax.legend()
-    fig.savefig(out, dpi=80)
+    ax.grid(True, which="major", alpha=0.3)
+    # plain numbers (0.3, 20), not 3x10^-1: short labels that do not overlap; minor
+    # ticks labelled only where an axis spans about a decade or less
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.LogFormatter(labelOnlyBase=False))
+        axis.set_minor_formatter(matplotlib.ticker.LogFormatter(labelOnlyBase=False))
+    # outside the axes, so that it never covers a point
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    fig.supxlabel(footnote(meta), fontsize=7, x=0.01, ha="left", color="0.3")
+    fig.savefig(out, dpi=90)
     plt.close(fig)
     return out
 
 
-def chart_error(scene, rows):
+def chart_error(scene, rows, meta):
     measures = {"shocktube": ("err_rho", "L1(rho), |x| <= 0.25"),
                 "sedov": ("err_rho", "binned L1(rho) inside 1.2 r_s"),
                 "kh": ("err_mode", "mean |ln M - ln M_ref|, 0.1 <= t <= 1.5")}
     key, label = measures[scene]
     return chart_lines(rows, lambda r: as_float(r, "cpu_s"), lambda r: abs(as_float(r, key)),
-                       "CPU seconds (user + sys; 2 threads unless labelled)", label,
+                       f"CPU seconds (user + sys, {meta['threads']} thread(s))", label,
                        f"{scene}: error against cost (points labelled by Ngrid)",
-                       os.path.join(RESULTS, f"{scene}_error_vs_cpu.png"), label_points=True)
+                       os.path.join(RESULTS, f"{scene}_error_vs_cpu.png"), meta,
+                       label_points=True)
 
 
-def chart_cost(scene, rows):
+def chart_cost(scene, rows, meta):
     return chart_lines(rows, lambda r: as_float(r, "n"),
                        lambda r: 1e6 / as_float(r, "updates_per_cpu_s"),
                        "particles N", "CPU microseconds per particle update",
                        f"{scene}: cost per particle update",
-                       os.path.join(RESULTS, f"{scene}_cost.png"))
+                       os.path.join(RESULTS, f"{scene}_cost.png"), meta)
 
 
 SPEEDUP_COLUMNS = ("scene", "ngrid", "n", "steps", "max_time", "repeats", "wall_1", "wall_2",
@@ -339,35 +435,68 @@ def chart_speedup(rows):
     return out
 
 
+def planned_runs(scene, ladder, options, max_ngrid):
+    """(Ngrid, option set) in the order run: Ngrid by Ngrid, so that a run stopped
+    early has every set's cheap end; sets without a parameter file are left out."""
+    sets = [o for o in options if parameter_file(scene, o) is not None]
+    return [(n, o) for n in sorted(ladder) for o in sets if n <= max_ngrid.get(o, n)]
+
+
+def run_scene(scene, ladder, args, meta):
+    """Run the scene's ladder, rewriting its CSV, meta data and charts after each run."""
+    skipped = [o for o in args.options if parameter_file(scene, o) is None]
+    meta["skipped"] = [f"{o}: no parameter file in {SCENES[scene]['folder']}/" for o in skipped]
+    for note in meta["skipped"]:
+        print(f"{scene}: skipped {note}", flush=True)
+    rows = []
+    for ngrid, options in planned_runs(scene, ladder, args.options, dict(args.max_ngrid)):
+        try:
+            rows.append(measure(scene, options, ngrid, meta["repeats"], args.threads))
+        except RuntimeError as exc:  # a failed run is reported, the ladder goes on
+            print(f"{scene} {options} Ngrid {ngrid} FAILED: {exc}", flush=True)
+            meta["failed"].append(f"{options} Ngrid {ngrid}")
+        text = write_ladder(scene, rows)
+        write_meta(scene, meta)
+        chart_error(scene, text, meta)
+        chart_cost(scene, text, meta)
+    print("wrote", os.path.join(RESULTS, f"{scene}.csv"), "and its meta data and charts")
+
+
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scene", choices=list(SCENES) + ["all"], default="all")
     parser.add_argument("--quick", action="store_true", help="short ladders, 1 repeat")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--ngrid", type=int, nargs="+", help="override the ladder")
     parser.add_argument("--options", nargs="+", choices=OPTION_NAMES, default=OPTION_NAMES)
+    parser.add_argument("--max-ngrid", nargs=2, action="append", default=[],
+                        metavar=("SET", "NGRID"), type=str,
+                        help="the largest Ngrid of an option set (repeatable)")
     parser.add_argument("--no-speedup", action="store_true")
     parser.add_argument("--threads", type=int, default=2,
                         help="threads of the ladder runs (the speed-up runs use 1 and 2)")
     args = parser.parse_args(argv)
-    repeats = 1 if args.quick else args.repeats
+    args.max_ngrid = [(o, int(n)) for o, n in args.max_ngrid]
+    if unknown := {o for o, _ in args.max_ngrid} - set(OPTION_NAMES):
+        parser.error(f"--max-ngrid: unknown option sets {sorted(unknown)}")
+    if args.quick:
+        args.repeats = 1
     os.makedirs(RESULTS, exist_ok=True)
     scenes = list(SCENES) if args.scene == "all" else [args.scene]
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+    print(f"machine: {cpu_model()}, {os.cpu_count()} cores, "
           f"load average before {os.getloadavg()[0]:.2f}", flush=True)
     for scene in scenes:
         spec = SCENES[scene]
         ladder = args.ngrid or (spec["quick"] if args.quick else spec["ladder"])
-        rows = [measure(scene, o, n, repeats, args.threads) for o in args.options
-                for n in ladder]
-        merged = merge_ladder(scene, rows)
-        print("wrote", chart_error(scene, merged), chart_cost(scene, merged))
+        run_scene(scene, ladder, args, run_meta(args, argv))
         if not args.no_speedup and not args.quick:
-            merge_speedup(measure_speedup(scene, repeats))
+            merge_speedup(measure_speedup(scene, args.repeats))
             print("wrote", SPEEDUP_CSV)
-    out = chart_speedup(read_csv(SPEEDUP_CSV))
-    if out:
-        print("wrote", out)
+    if not args.no_speedup:
+        out = chart_speedup(read_csv(SPEEDUP_CSV))
+        if out:
+            print("wrote", out)
     print(f"load average after {os.getloadavg()[0]:.2f}")
     return 0
 
