@@ -115,6 +115,10 @@ SCENES = {
                   speedup=(64, dict(MaxTime=0.01, DtOutput=0.01))),
 }
 KH_REFERENCE = os.path.join(ROOT, "kh", "kh_reference.txt")
+# the error of a scene's chart (and of benchmarks/which_build.py): CSV column, label
+ERROR_MEASURES = {"shocktube": ("err_rho", "L1(rho), |x| <= 0.25"),
+                  "sedov": ("err_rho", "binned L1(rho) inside 1.2 r_s"),
+                  "kh": ("err_mode", "mean |ln M - ln M_ref|, 0.1 <= t <= 1.5")}
 COLUMNS = ("scene", "options", "ngrid", "n", "steps", "updates", "threads", "repeats",
            "wall_s", "wall_min", "wall_max", "cpu_s", "cpu_min", "cpu_max",
            "updates_per_cpu_s", "err_rho", "err_v", "err_P", "err_rshock", "err_rpeak",
@@ -359,10 +363,7 @@ def chart_lines(rows, x, y, xlabel, ylabel, title, out, meta, label_points=False
 
 
 def chart_error(scene, rows, meta):
-    measures = {"shocktube": ("err_rho", "L1(rho), |x| <= 0.25"),
-                "sedov": ("err_rho", "binned L1(rho) inside 1.2 r_s"),
-                "kh": ("err_mode", "mean |ln M - ln M_ref|, 0.1 <= t <= 1.5")}
-    key, label = measures[scene]
+    key, label = ERROR_MEASURES[scene]
     return chart_lines(rows, lambda r: as_float(r, "cpu_s"), lambda r: abs(as_float(r, key)),
                        f"CPU seconds (user + sys, {meta['threads']} thread(s))", label,
                        f"{scene}: error against cost (points labelled by Ngrid)",
