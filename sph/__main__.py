@@ -1,4 +1,5 @@
-"""`python ../sph PARAMFILE` (the slides' `../sph`) and `python -m sph PARAMFILE`.
+"""`python ../sph PARAMFILE` (the slides' `../sph`) and `python -m sph PARAMFILE`; also
+`python ../sph compare|plot|khmode|regress ARGS` (sph.cli).
 
 Run as a directory, Python puts the package folder itself on sys.path; replace it by
 its parent so that this checkout's package and build are the ones imported.
