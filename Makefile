@@ -18,7 +18,7 @@ OPT += -DOMP=2
 PYTHON ?= python3
 export OPT SYSTYPE
 
-.PHONY: all build deps test-deps run test solutions kh-reference clean
+.PHONY: all build deps test-deps run test regress regress-update solutions kh-reference clean
 
 # Build the extension in place (sph/_sph*.so); a change of OPT forces a full rebuild.
 # On a machine without the build requirements, they are installed first.
@@ -47,6 +47,20 @@ run: deps build
 # its module fixtures are made once).
 test: test-deps
 	$(PYTHON) -m pytest -q -n auto --dist loadfile tests
+
+# Have the outputs changed?  Rebuild, rerun short versions of the parameter files this
+# build runs (or only PARAM=shocktube/shock_ac.param ...) in a temporary folder and
+# compare each snapshot with the references of this option set in tests/regress/:
+# "same bits", or per column the largest difference (also in units of the L1 error
+# against the exact solution).  Exit status 0 same bits, 1 differs, 2 nothing to
+# compare with.
+regress: build
+	$(PYTHON) -m sph.regress $(PARAM)
+
+# Remake the references of this build's option set (of every option set that has
+# parameter files, each compiled in tests/.builds: python -m sph.regress --update --all-sets).
+regress-update: build
+	$(PYTHON) -m sph.regress --update $(PARAM)
 
 # Regenerate the exact reference solutions.
 solutions:
