@@ -1,17 +1,20 @@
 """Regenerate the figures of the README: the slides' three runs of each scene.
 
-    python docs/make_figures.py [--scene shocktube|kh|mcnally|sedov|all]
+    python docs/make_figures.py [--scene NAME|all]     (NAME: a key of RUNS below)
 
 Each run uses the parameter file of the slides with its own build (sph.variants), in
 a temporary folder; the pictures go to docs/<scene>/ (mcnally: McNally et al.'s
 smooth KH state, kh/kh_mcnally*.param, against kh/kh_reference.txt, into docs/kh/;
 shocktube_gsph: plain and Godunov SPH's shock_gsph at the contact, into docs/shocktube/;
 sedov_gsph: sedov, sedov3 and sedov_gsph, their binned v_r against the exact
-solution, into docs/sedov/).
+solution, into docs/sedov/; kh_movie: the density movie of kh.param, `sph plot
+--movie`, and sedov_slice: the density in the plane z = 0 of sedov.param at t = 0.04,
+`sph plot --slice`, into docs/tutorial/).
 KH at Ngrid 128 to t = 2 takes a few minutes on 2 cores, Sedov at Ngrid 32 about a
 minute.
 """
 import argparse
+import glob
 import os
 import shutil
 import subprocess
@@ -47,6 +50,8 @@ RUNS = {
                        ("shock_gsph", "-DONE_D_SHOCKTUBE -DGSPH")],
     "sedov_gsph": [("sedov", "-DTHREE_D_SEDOV"), ("sedov3", "-DTHREE_D_SEDOV -DREDUCEVISC -DAC"),
                    ("sedov_gsph", "-DTHREE_D_SEDOV -DGSPH")],
+    "kh_movie": [("kh", "-DTWO_D_KH")],
+    "sedov_slice": [("sedov", "-DTHREE_D_SEDOV")],
 }
 LABELS = ["plain", "REDUCEVISC", "REDUCEVISC+AC"]
 
@@ -56,8 +61,10 @@ def python(*args, cwd):
     subprocess.run([sys.executable, *args], cwd=cwd, env=env, check=True)
 
 
-# where a figure set's parameter files are
-FOLDER = {"mcnally": "kh", "shocktube_gsph": "shocktube", "sedov_gsph": "sedov"}
+# where a figure set's parameter files are, and (OUT) its figures, if not docs/FOLDER
+FOLDER = {"mcnally": "kh", "shocktube_gsph": "shocktube", "sedov_gsph": "sedov",
+          "kh_movie": "kh", "sedov_slice": "sedov"}
+OUT = {"kh_movie": "tutorial", "sedov_slice": "tutorial"}
 
 
 def sedov_vr_figure(paths, labels, out, nbins=40):
@@ -98,7 +105,7 @@ def run_scene(scene, work):
 
 
 def figures(scene, work):
-    out = os.path.join(ROOT, "docs", FOLDER.get(scene, scene))
+    out = os.path.join(ROOT, "docs", OUT.get(scene, FOLDER.get(scene, scene)))
     os.makedirs(out, exist_ok=True)
     names = [name for name, _ in RUNS[scene]]
     if scene == "shocktube":
@@ -124,6 +131,13 @@ def figures(scene, work):
                os.path.join(ROOT, "shocktube", "solution.txt"), "--xlim", "-0.05", "0.2",
                "--labels", "plain", "GSPH", "--out", os.path.join(out, "contact_gsph.png"),
                cwd=work)
+    elif scene == "kh_movie":  # the snapshots in glob's order: plot sorts them by time
+        python("-m", "sph", "plot", *glob.glob(os.path.join(work, "kh_[0-9]*.txt")),
+               "--movie", os.path.join(out, "kh_density.gif"), cwd=work)
+    elif scene == "sedov_slice":
+        python("-m", "sph", "plot", "sedov_4.txt", "--slice", "0", "--reference",
+               os.path.join(ROOT, "sedov", "sedov_raw"),
+               "--out", os.path.join(out, "sedov_slice.png"), cwd=work)
     elif scene == "sedov_gsph":
         sedov_vr_figure([os.path.join(work, f"{n}_4.txt") for n in names],
                         ["plain", "REDUCEVISC+AC", "GSPH"], os.path.join(out, "sedov_gsph_vr.png"))
