@@ -215,7 +215,7 @@ def _report_shock(snap_cols, ref_cols, r_s, rho_ambient):
 
 
 def _parser():
-    p = argparse.ArgumentParser(prog="python -m sph.compare", description=__doc__.split(
+    p = argparse.ArgumentParser(prog="sph compare", description=__doc__.split(
         "\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("snapshot")
     p.add_argument("reference")

@@ -441,7 +441,7 @@ def _at_time(paths, time):
 
 
 def _parser():
-    p = argparse.ArgumentParser(prog="python -m sph.khmode", description=__doc__.split(
+    p = argparse.ArgumentParser(prog="sph khmode", description=__doc__.split(
         "\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("snapshots", nargs="*", metavar="SNAPSHOT")
     p.add_argument("--runs", nargs="+", metavar="BASE",

@@ -332,7 +332,7 @@ def plot_radial(snaps, labels, out, reference=None, xlim=None, nbins=50):
 
 
 def _parser():
-    p = argparse.ArgumentParser(prog="python -m sph.plot", description=__doc__.split(
+    p = argparse.ArgumentParser(prog="sph plot", description=__doc__.split(
         "\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("snapshots", nargs="+", metavar="SNAPSHOT")
     p.add_argument("--reference", metavar="REF", help="exact solution file (1-D, 3-D)")

@@ -167,7 +167,7 @@ def test_help_lists_the_tools_and_each_tool_has_its_own(project, capsys):
             cli.main([name, "--help"])                                # to import
         assert done.value.code == 0
         out = capsys.readouterr().out
-        assert f"sph.{name}" in out and option in out, name
+        assert f"usage: sph {name}" in out and option in out, name
 
 
 def test_a_missing_regress_module_is_named_and_breaks_nothing(project):
