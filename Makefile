@@ -52,8 +52,8 @@ test: test-deps
 # build runs (or only PARAM=shocktube/shock_ac.param ...) in a temporary folder and
 # compare each snapshot with the references of this option set in tests/regress/:
 # "same bits", or per column the largest difference (also in units of the L1 error
-# against the exact solution).  Exit status 0 same bits, 1 differs, 2 nothing to
-# compare with.
+# against the exact solution).  sph.regress exits 0 same bits, 1 differs, 2 nothing
+# to compare with (make itself exits 2 on either failure).
 regress: build
 	$(PYTHON) -m sph.regress $(PARAM)
 

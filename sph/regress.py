@@ -4,11 +4,11 @@
     python -m sph.regress --update [PARAMFILE ...]    make regress-update [PARAM=...]
     python -m sph.regress [--update] --all-sets
 
-Reruns short versions of the scenes' parameter files that the in-place build (`make`)
-can run -- or the PARAMFILEs named -- in a temporary folder, and compares each kept
-snapshot with the reference outputs of the build's option set in
-tests/regress/<option set>/ (xz-compressed snapshots, whose headers record the build options
-and parameters that made them).  A snapshot is "same bits" when it is byte for byte
+Reruns short versions of the scene's parameter files made for the in-place build's
+options (`make`) -- or the PARAMFILEs named -- in a temporary folder, and compares each
+kept snapshot with the reference outputs of the build's option set in
+tests/regress/<option set>/ (xz-compressed snapshots, whose headers record the build
+options and parameters that made them).  A snapshot is "same bits" when it is byte for byte
 the reference (the thread count and SYSTYPE aside: they never change the bits).
 Otherwise each column gets its largest difference, absolute and relative to the
 column's largest value, and, where the scene has an exact solution (the shock tube:
@@ -258,9 +258,9 @@ def exact_sedov(t, params):
     return {"r": r, "rho": rho, "vr": vr, "P": p}, r_s
 
 
-def table_head(coord):
-    return (f"      {'column':8s} {'max|diff|':>10s} {'rel':>9s} {'at ' + coord:>10s} "
-            f"{'L1(ref)':>10s} {'diff/L1':>9s} {'L1(new)':>10s}")
+def table_head(coord, with_l1):
+    head = f"      {'column':8s} {'max|diff|':>10s} {'rel':>9s} {'at ' + coord:>10s}"
+    return head + (f" {'L1(ref)':>10s} {'diff/L1':>9s} {'L1(new)':>10s}" if with_l1 else "")
 
 
 def column_line(name, new, ref, coord, l1_ref, l1_new):
@@ -297,7 +297,7 @@ def differences(new_path, ref_path):
         lines.append("      no exact solution for this scene: differences in absolute and "
                      "relative terms only")
     coord = "r" if "r" in ref_cols else "x"
-    return lines + [table_head(coord)] + [
+    return lines + [table_head(coord, l1_ref is not None)] + [
         column_line(name, new_cols[name], ref, ref_cols[coord], l1_ref, l1_new)
         for name, ref in ref_cols.items()]
 
@@ -440,7 +440,7 @@ def every_set(action):
 # --- command line ----------------------------------------------------------------------
 
 def parser():
-    p = argparse.ArgumentParser(prog="python -m sph.regress", description=__doc__.split(
+    p = argparse.ArgumentParser(prog="sph regress", description=__doc__.split(
         "\n\n")[0], epilog=__doc__.split("\n\n", 2)[2],
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paramfiles", nargs="*", metavar="PARAMFILE",

@@ -65,6 +65,19 @@ def test_main_same_bits_exit_status_0(capsys):
     assert "shocktube_1.txt" in capsys.readouterr().out
 
 
+def change_number(text, row, column, delta):
+    """The snapshot text with the number in data row `row`, `column` raised by delta;
+    and the old and new value and the row's x."""
+    lines = text.split("\n")
+    names = next(ln for ln in lines if ln.startswith("# columns")).split()[2:]
+    first = next(k for k, ln in enumerate(lines) if not ln.startswith("#"))
+    words = lines[first + row].split()
+    old = float(words[names.index(column)])
+    words[names.index(column)] = repr(old + delta)
+    lines[first + row] = " ".join(words)
+    return "\n".join(lines), old, float(words[names.index(column)]), float(words[0])
+
+
 def changed_reference(tmp_path, monkeypatch, row, column, delta):
     """A copy of the plain tube's references in which snapshot 2 has the number in
     `row`, `column` raised by delta; returns the old and new value, the row's x and
@@ -72,17 +85,29 @@ def changed_reference(tmp_path, monkeypatch, row, column, delta):
     folder = tmp_path / "regress" / "ONE_D_SHOCKTUBE"
     shutil.copytree(os.path.join(regress.REFERENCES, "ONE_D_SHOCKTUBE"), folder)
     path = folder / "shocktube_2.txt.xz"
-    lines = lzma.open(path, "rt").read().split("\n")
-    names = next(ln for ln in lines if ln.startswith("# columns")).split()[2:]
-    first = next(k for k, ln in enumerate(lines) if not ln.startswith("#"))
-    words = lines[first + row].split()
-    old = float(words[names.index(column)])
-    words[names.index(column)] = repr(old + delta)
-    lines[first + row] = " ".join(words)
+    text, old, new, x = change_number(lzma.open(path, "rt").read(), row, column, delta)
     with lzma.open(path, "wt") as f:
-        f.write("\n".join(lines))
+        f.write(text)
     monkeypatch.setattr(regress, "REFERENCES", str(tmp_path / "regress"))
-    return old, float(words[names.index(column)]), float(words[names.index("x")]), path
+    return old, new, x, path
+
+
+@pytest.mark.parametrize("reference, column, exact", [
+    ("TWO_D_KH+PERIODIC=1.0/kh_2.txt.xz", "vy", False),
+    ("THREE_D_SEDOV/sedov_1.txt.xz", "rho", True),
+])
+def test_l1_units_where_the_scene_has_an_exact_solution(tmp_path, reference, column, exact):
+    """Kelvin-Helmholtz has none: abs/rel only, and said so; Sedov has sph.sedov_exact."""
+    path = os.path.join(regress.REFERENCES, reference)
+    text = change_number(lzma.open(path, "rt").read(), 10, column, 1e-3)[0]
+    changed = tmp_path / os.path.basename(path)[:-len(".xz")]
+    changed.write_text(text)
+    same, lines = regress.compare_snapshot(changed, path, tmp_path)
+    assert not same
+    assert any("no exact solution" in line for line in lines) is not exact
+    assert any("L1(ref)" in line for line in lines) is exact
+    row = next(line.split() for line in lines if line.split()[0] == column)
+    assert float(row[1]) == pytest.approx(1e-3, rel=1e-6) and len(row) == (7 if exact else 4)
 
 
 def unpacked(path, tmp_path):
