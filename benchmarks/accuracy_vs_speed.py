@@ -3,7 +3,7 @@
     python benchmarks/accuracy_vs_speed.py [--scene shocktube|kh|sedov|all] [--quick]
                                            [--repeats 3] [--ngrid N ...] [--no-speedup]
                                            [--options plain GSPH ...] [--threads 1]
-                                           [--max-ngrid GSPH 32 ...]
+                                           [--max-ngrid GSPH 32 ...] [--redraw]
 
 For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, REDUCEVISC + AC +
 WENDLAND_C4, the first three with individual time steps, GSPH; --options picks some)
@@ -25,7 +25,8 @@ Writes, after every run, benchmarks/results/<scene>.csv with this invocation's r
 only (machine speed differs from day to day, so one chart holds one run's
 measurements; a ladder cut short is still one run), <scene>.meta.json (date, machine,
 command, threads, load averages) and the charts <scene>_error_vs_cpu.png,
-<scene>_cost.png with those as a footnote; and speedup.csv with speedup.png.
+<scene>_cost.png with those as a footnote (--redraw draws them again from the CSV and
+meta data); and speedup.csv with speedup.png.
 Timings are never part of the tests.
 """
 import argparse
@@ -330,6 +331,19 @@ def as_float(row, key):
         return float("nan")
 
 
+def label_ticks(axis, limits):
+    """Plain numbers (0.3, 20) on a log axis; of the minor ticks all labelled on an
+    axis shorter than a decade, 2 and 5 on one up to three decades, none beyond, so
+    that labels never overlap."""
+    decades = np.log10(limits[1] / limits[0])
+    shown = range(2, 10) if decades < 1 else (2, 5) if decades < 3 else ()
+
+    def minor(v, _):
+        return f"{v:g}" if round(v / 10 ** np.floor(np.log10(v) + 1e-9)) in shown else ""
+    axis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(matplotlib.ticker.FuncFormatter(minor))
+
+
 def chart_lines(rows, x, y, xlabel, ylabel, title, out, meta, label_points=False):
     """A log-log chart with one line per option set of one run's rows, the run's date,
     machine and command as its footnote; x and y map a row to a number."""
@@ -349,11 +363,8 @@ def chart_lines(rows, x, y, xlabel, ylabel, title, out, meta, label_points=False
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, which="major", alpha=0.3)
-    # plain numbers (0.3, 20), not 3x10^-1: short labels that do not overlap; minor
-    # ticks labelled only where an axis spans about a decade or less
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_formatter(matplotlib.ticker.LogFormatter(labelOnlyBase=False))
-        axis.set_minor_formatter(matplotlib.ticker.LogFormatter(labelOnlyBase=False))
+    label_ticks(ax.xaxis, ax.get_xlim())
+    label_ticks(ax.yaxis, ax.get_ylim())
     # outside the axes, so that it never covers a point
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.supxlabel(footnote(meta), fontsize=7, x=0.01, ha="left", color="0.3")
@@ -463,6 +474,16 @@ def run_scene(scene, ladder, args, meta):
     print("wrote", os.path.join(RESULTS, f"{scene}.csv"), "and its meta data and charts")
 
 
+def redraw(scenes):
+    """The charts of the scenes' last runs again (after a change of the charts)."""
+    for scene in scenes:
+        with open(os.path.join(RESULTS, f"{scene}.meta.json")) as f:
+            meta = json.load(f)
+        rows = read_csv(os.path.join(RESULTS, f"{scene}.csv"))
+        print("wrote", chart_error(scene, rows, meta), chart_cost(scene, rows, meta))
+    return 0
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -475,6 +496,8 @@ def main(argv=None):
                         metavar=("SET", "NGRID"), type=str,
                         help="the largest Ngrid of an option set (repeatable)")
     parser.add_argument("--no-speedup", action="store_true")
+    parser.add_argument("--redraw", action="store_true", help="only redraw the scenes' "
+                        "charts from their CSV and meta data, as a run wrote them")
     parser.add_argument("--threads", type=int, default=2,
                         help="threads of the ladder runs (the speed-up runs use 1 and 2)")
     args = parser.parse_args(argv)
@@ -485,6 +508,8 @@ def main(argv=None):
         args.repeats = 1
     os.makedirs(RESULTS, exist_ok=True)
     scenes = list(SCENES) if args.scene == "all" else [args.scene]
+    if args.redraw:
+        return redraw(scenes)
     print(f"machine: {cpu_model()}, {os.cpu_count()} cores, "
           f"load average before {os.getloadavg()[0]:.2f}", flush=True)
     for scene in scenes:

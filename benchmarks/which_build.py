@@ -31,11 +31,15 @@ OUT = os.path.join(RESULTS, "which_build.md")
 
 
 def ladders(rows, key):
-    """{option set: [(ngrid, error, cpu s), ...] by Ngrid} of a run's rows."""
+    """{option set: [(ngrid, error, cpu s, its text), ...] by Ngrid} of a run's rows;
+    the text gives the spread of the repeats, against which CPU seconds compare."""
     sets = {}
     for r in rows:
+        cpu = as_float(r, "cpu_s")
+        spread = (f" ({as_float(r, 'cpu_min'):.3g}..{as_float(r, 'cpu_max'):.3g})"
+                  if int(r["repeats"]) > 1 else "")
         sets.setdefault(r["options"], []).append(
-            (int(r["ngrid"]), abs(as_float(r, key)), as_float(r, "cpu_s")))
+            (int(r["ngrid"]), abs(as_float(r, key)), cpu, f"{cpu:.3g}{spread}"))
     return {o: sorted(v) for o, v in sets.items()}
 
 
@@ -49,12 +53,12 @@ def cpu_to_reach(ladder, target):
     """(CPU s, Ngrid, exact) at which a ladder first reaches the error `target`:
     log-log interpolation between the bracketing rungs (exact False: the first rung
     already reaches it, its CPU an upper bound); None if it never does."""
-    for k, (n, err, cpu) in enumerate(ladder):
+    for k, (n, err, cpu, _) in enumerate(ladder):
         if err > target:
             continue
         if k == 0:
             return cpu, n, False
-        n0, e0, c0 = ladder[k - 1]
+        n0, e0, c0, _ = ladder[k - 1]
         f = math.log(target / e0) / math.log(err / e0) if err != e0 else 1.0
         return (math.exp(math.log(c0) + f * math.log(cpu / c0)),
                 math.exp(math.log(n0) + f * math.log(n / n0)), True)
@@ -71,14 +75,14 @@ def scene_rows(scene, sets):
     """The table rows (a), (b), (b'), (c) of a scene's ladders."""
     slides_n = file_ngrid(scene, parameter_file(scene, "plain"))
     slides = next(p for p in sets["plain"] if p[0] == slides_n)
-    out = [row(scene, "(a) the slides' set", "plain", slides_n, slides[1], f"{slides[2]:.3g}")]
+    out = [row(scene, "(a) the slides' set", "plain", slides_n, slides[1], slides[3])]
     common = max(set.intersection(*({p[0] for p in v} for v in sets.values())))
-    o, (n, e, c) = min(((o, p) for o, v in sets.items() for p in v if p[0] == common),
-                       key=lambda x: x[1][1])
+    o, (n, e, _, c) = min(((o, p) for o, v in sets.items() for p in v if p[0] == common),
+                          key=lambda x: x[1][1])
     out.append(row(scene, f"(b) most accurate at Ngrid {common}, the largest every set "
-                   "reached", o, n, e, f"{c:.3g}"))
-    o, (n, e, c) = min(((o, p) for o, v in sets.items() for p in v), key=lambda x: x[1][1])
-    out.append(row(scene, "(b') most accurate of the run, any Ngrid", o, n, e, f"{c:.3g}"))
+                   "reached", o, n, e, c))
+    o, (n, e, _, c) = min(((o, p) for o, v in sets.items() for p in v), key=lambda x: x[1][1])
+    out.append(row(scene, "(b') most accurate of the run, any Ngrid", o, n, e, c))
     reach = {o: cpu_to_reach(v, slides[1]) for o, v in sets.items()}
     o = min((o for o in reach if reach[o]), key=lambda o: reach[o][0])
     c, n, exact = reach[o]
@@ -108,7 +112,8 @@ def scene_section(scene):
     lines = [f"### {scene}", "",
              f"Error: {label} ({key}). (c) is the set that reaches the error of (a) in the "
              "fewest CPU seconds (user + sys), interpolated log-log in CPU seconds and "
-             "Ngrid between the first two rungs of its ladder that bracket that error.",
+             "Ngrid between the first two rungs of its ladder that bracket that error. "
+             "CPU s of a measured row: median (min..max) of its repeats.",
              "", "| | option set | OPT line | parameter file | Ngrid | error | CPU s |",
              "|---|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in table]
