@@ -4,12 +4,15 @@
  * C side runs many steps without returning to Python and lands exactly on t_end:
  * the remaining interval is split into equal steps no longer than the Courant step.
  *
- * With INDIVIDUAL_TIMESTEPS every particle steps in its own time bin (sph.h): at each
- * tick where some steps end, all particles are drifted there, the ones whose steps end
- * (the active ones) get density and force and their second half kick, and begin
- * their next step in the bin their own criterion and the limiter allow (timestep.c);
- * a sleeping particle that an active neighbour needs on a shorter step is woken
- * (Durier & Dalla Vecchia 2012).  An output is a tick where every step ends.
+ * Also what the individual time steps (integrate_individual.c) share with it: the
+ * kick, drift and synchronisation of a particle, the force pass, the health checks
+ * and their messages, the clock, and run_init and run_resume, which call the hooks
+ * each integrator defines.  The shared functions are extern, declared in sph.h, not
+ * static inline in a header: each exists once, and sph.h holds no integrator bodies.
+ * The per-particle ones are defined `inline` here so that the global step's loops
+ * still inline them (sph.h's declarations without `inline` make these the external
+ * definitions); with -ffp-contract=off (setup.py) the individual steps' calls to
+ * them compute the same bits as an inlined body would.
  */
 #include <math.h>
 #include <stdio.h>
@@ -32,7 +35,7 @@
 #define DRAINED_ENTROPY ""
 #endif
 
-static double wall_seconds(void)
+double wall_seconds(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -48,7 +51,7 @@ static inline double clamp_alpha(double a, const struct params *par)
 }
 #endif
 
-static inline void kick_particle(struct particle *p, const struct params *par, double dt)
+inline void kick_particle(struct particle *p, const struct params *par, double dt)
 {
     for (int d = 0; d < DIM; d++)
         p->Vel[d] += p->Acc[d] * dt;
@@ -65,8 +68,8 @@ static inline void kick_particle(struct particle *p, const struct params *par, d
  * and Alpha): v(t) = v(t_begin) + a (t - t_begin) = Vel + a tau.  h is predicted too,
  * from rho ~ exp(-div v t) and h ~ rho^(-1/D) (as GADGET-2's drift does): it is only
  * the first guess of the h iteration, which then needs fewer passes. */
-static inline void drift_particle(struct particle *p, const struct params *par, double dt,
-                                  double tau)
+inline void drift_particle(struct particle *p, const struct params *par, double dt,
+                           double tau)
 {
     for (int d = 0; d < DIM; d++) {
         p->Pos[d] = wrap_position(p->Pos[d] + p->Vel[d] * dt);
@@ -82,7 +85,7 @@ static inline void drift_particle(struct particle *p, const struct params *par, 
 }
 
 /* After the second half kick the predicted values are the synchronised ones. */
-static inline void synchronise_particle(struct particle *p)
+inline void synchronise_particle(struct particle *p)
 {
     for (int d = 0; d < DIM; d++)
         p->VelPred[d] = p->Vel[d];
@@ -107,7 +110,7 @@ static int fail(struct run_state *s, int code, const char *msg)
     return -1;
 }
 
-static int fail_collapse(struct run_state *s, double dt)
+int fail_collapse(struct run_state *s, double dt)
 {
     char msg[256];
     snprintf(msg, sizeof(msg),
@@ -119,8 +122,8 @@ static int fail_collapse(struct run_state *s, double dt)
 
 /* Density and hydro force of the active particles (all of them with the global step)
  * at the present positions, on a tree already built. */
-static int compute_forces(struct run_state *s, struct particle *P, int npart,
-                          const struct params *par)
+int compute_forces(struct run_state *s, struct particle *P, int npart,
+                   const struct params *par)
 {
     if (compute_density(P, npart, par, &s->tree, &s->err))
         return -1;
@@ -130,7 +133,7 @@ static int compute_forces(struct run_state *s, struct particle *P, int npart,
     return 0;
 }
 
-static int build_tree(struct run_state *s, struct particle *P, int npart)
+int build_tree(struct run_state *s, struct particle *P, int npart)
 {
     if (tree_build(&s->tree, P, npart))
         return fail(s, RUN_NO_MEMORY, "out of memory building the tree");
@@ -162,15 +165,14 @@ static void describe_particle(char *buf, size_t len, const struct particle *p)
                  p->Vel[0], p->Density, p->Entropy, p->Hsml, p->NumNgb);
 }
 
-static inline int healthy(const struct particle *p)
+inline int healthy(const struct particle *p)
 {
     return finite_particle(p) && p->Density > 0.0 && p->Entropy > 0.0;
 }
 
 /* Stop a run that has gone unphysical, naming the particle P[bad], the check and a
  * fix; nothing to do when bad == npart. */
-static int report_unhealthy(struct run_state *s, const struct particle *P, int npart,
-                            int bad)
+int report_unhealthy(struct run_state *s, const struct particle *P, int npart, int bad)
 {
     if (bad == npart)
         return 0;
@@ -218,290 +220,25 @@ static int check_health(struct run_state *s, const struct particle *P, int npart
     return report_unhealthy(s, P, npart, bad);
 }
 
-#ifdef INDIVIDUAL_TIMESTEPS
-/* ---- individual time steps ---- */
+#ifndef INDIVIDUAL_TIMESTEPS /* the global step (individual: integrate_individual.c) */
 
-/* The particles are rebuilt into a tree at the first step of every output interval
- * and after as many particle updates as there are particles; in between the tree is
- * refitted (tree.c). */
-#define REBUILD_AFTER_UPDATES 1.0 /* times the number of particles */
-
-/* Seconds of `ticks` ticks of the present output interval. */
-static inline double tick_time(const struct run_state *s, double ticks)
-{
-    return s->Tick * ticks;
-}
-
-static void set_interval(struct run_state *s, double start, double length)
-{
-    s->SegmentStart = start;
-    s->SegmentLength = length;
-    s->Tick = ldexp(length, -TIMEBIN_MAX);
-}
-
-static inline double bin_time(const struct run_state *s, long long bin)
-{
-    return tick_time(s, (double)bin_ticks(bin));
-}
-
-/* The bin of a particle's next step: its own criterion's, or the limiter's. */
-static inline long long next_bin(const struct particle *p, const struct params *par,
-                                 int wake_bin)
-{
-    return MAX(timestep_bin(particle_timestep(p, par), par), wake_bin);
-}
-
-/* Begin p's next step now, in the given bin, or in a shorter one until the present
- * tick is a multiple of the step (a step begins at a multiple of its length, so that
- * the bins meet). */
-static void begin_step(const struct run_state *s, struct particle *p, long long bin)
-{
-    while (bin <= TIMEBIN_MAX && s->TiCurrent % bin_ticks(bin) != 0)
-        bin++;
-    p->TimeBin = bin;
-    p->TiBegin = s->TiCurrent;
-}
-
-static void mark_all_active(struct run_state *s, int npart)
-{
-    memset(s->tree.active, 1, (size_t)npart);
-}
-
-/* The particles whose step ends now; returns how many. */
-static int mark_active(struct run_state *s, const struct particle *P, int npart)
-{
-    unsigned char *active = s->tree.active;
-    long long now = s->TiCurrent;
-    int n = 0;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(P, npart, active, now) reduction(+ : n) schedule(static)
-    for (int i = 0; i < npart; i++) {
-        active[i] = P[i].TiBegin + bin_ticks(P[i].TimeBin) == now;
-        n += active[i];
-    }
-    return n;
-}
-
-/* A step has collapsed: shorter than DtMin, or shorter than any bin. */
-static inline int collapsed(const struct run_state *s, long long bin)
-{
-    return bin > TIMEBIN_MAX || bin_time(s, bin) < s->DtMin;
-}
-
-/* The spread lo..hi of the bins and the shortest step; or the stop of a collapsed
- * step, of particle P[bad] (none when bad == npart). */
-static int note_bins(struct run_state *s, const struct particle *P, int npart,
-                     const struct params *par, long long lo, long long hi, int bad)
-{
-    if (bad < npart)
-        return fail_collapse(s, particle_timestep(&P[bad], par));
-    s->MinBin = (int)lo;
-    s->MaxBin = (int)hi;
-    s->Dt = bin_time(s, hi);
-    return 0;
-}
-
-/* At the start, every particle begins a step in the bin its criterion and the
- * limiter (from the force pass just done) allow, at a tick where an output interval
- * ends, so that the first one begins there (begin_interval). */
-static int begin_first_steps(struct run_state *s, struct particle *P, int npart,
-                             const struct params *par)
-{
-    set_interval(s, s->Time, par->DtOutput);
-    s->TiCurrent = TIMEBASE;
-    s->Woken = 0;
-    long long lo = TIMEBIN_MAX + 1, hi = 0;
-    int bad = npart;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
-    reduction(min : lo, bad) reduction(max : hi) schedule(static)
-    for (int i = 0; i < npart; i++) {
-        begin_step(s, &P[i], next_bin(&P[i], par, s->tree.wake_bin[i]));
-        lo = MIN(lo, P[i].TimeBin);
-        hi = MAX(hi, P[i].TimeBin);
-        if (collapsed(s, P[i].TimeBin) && i < bad)
-            bad = i;
-    }
-    return note_bins(s, P, npart, par, lo, hi, bad);
-}
-
-/* A restart begins at an output, where every step ends: the bins come with the state. */
-static void resume_timeline(struct run_state *s, struct particle *P, int npart)
-{
-    set_interval(s, s->Time, 0.0); /* the next output interval's, in begin_interval */
-    s->TiCurrent = TIMEBASE;
-    s->NActive = 0;
-    s->Woken = 0;
-    s->MinBin = TIMEBIN_MAX;
-    s->MaxBin = 0;
-    for (int i = 0; i < npart; i++) {
-        P[i].TiBegin = TIMEBASE;
-        s->MinBin = MIN(s->MinBin, (int)P[i].TimeBin);
-        s->MaxBin = MAX(s->MaxBin, (int)P[i].TimeBin);
-    }
-}
-
-/* A new output interval, ticks 0 .. TIMEBASE up to t_end; every step begins at its
- * tick 0, and the tree is rebuilt at its first step. */
-static void begin_interval(struct run_state *s, struct particle *P, int npart, double t_end)
-{
-    set_interval(s, s->Time, t_end - s->Time);
-    s->TiCurrent = 0;
-    s->UpdatesSinceBuild = (long long)(REBUILD_AFTER_UPDATES * npart);
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart) \
-    schedule(static)
-    for (int i = 0; i < npart; i++)
-        P[i].TiBegin = 0;
-}
-
-/* The first half kick of the steps that begin now; returns the next tick at which
- * a step ends. */
-static long long open_steps(const struct run_state *s, struct particle *P, int npart,
-                            const struct params *par)
-{
-    long long next = TIMEBASE;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
-    reduction(min : next) schedule(static)
-    for (int i = 0; i < npart; i++) {
-        if (P[i].TiBegin == s->TiCurrent)
-            kick_particle(&P[i], par, 0.5 * bin_time(s, P[i].TimeBin));
-        next = MIN(next, P[i].TiBegin + bin_ticks(P[i].TimeBin));
-    }
-    return next;
-}
-
-/* Every particle drifted to tick `next`, so that an active particle sees each
- * neighbour where it is then, and marked active if its step ends there (returns how
- * many).  A particle that sleeps through `next` predicts its density too,
- * rho ~ exp(-div v t), and the pressure and sound speed from it (GADGET-2's
- * predict.c); its wake_bin, like everyone's, starts again from 0. */
-static int drift_to(struct run_state *s, struct particle *P, int npart,
-                    const struct params *par, long long next)
-{
-    double dt = tick_time(s, (double)(next - s->TiCurrent)), gamma = par->Gamma;
-    unsigned char *active = s->tree.active;
-    int *wake_bin = s->tree.wake_bin, n = 0;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, next, dt, gamma, active, wake_bin) reduction(+ : n) \
-    schedule(static)
-    for (int i = 0; i < npart; i++) {
-        struct particle *p = &P[i];
-        long long step = bin_ticks(p->TimeBin);
-        double tau = tick_time(s, (double)(next - p->TiBegin) - 0.5 * (double)step);
-        drift_particle(p, par, dt, tau);
-        wake_bin[i] = 0;
-        active[i] = p->TiBegin + step == next;
-        n += active[i];
-        if (!active[i]) {
-            p->Density *= exp(-p->DivVel * dt);
-            eos_particle(p, gamma);
-        }
-    }
-    return n;
-}
-
-/* Rebuild the tree when it is due (the particles move to the tree's order, and so do
- * their marks), refit it otherwise. */
-static int update_tree(struct run_state *s, struct particle *P, int npart)
-{
-    if (s->UpdatesSinceBuild < (long long)(REBUILD_AFTER_UPDATES * npart)) {
-        tree_refit(&s->tree, P);
-        return 0;
-    }
-    s->UpdatesSinceBuild = 0;
-    if (build_tree(s, P, npart))
-        return -1;
-    mark_active(s, P, npart);
-    return 0;
-}
-
-/* Close the steps that end now: the second half kick, and the next step in the bin
- * its criterion and the limiter allow.  Then wake the sleeping particles whose
- * wake_bin an active neighbour raised above their bin (Durier & Dalla Vecchia 2012, as
- * SWIFT's timestep_limiter.h does it): the step is cut short now, the half kick it
- * had for its whole length is taken back and the kick from its beginning to now
- * applied, with the acceleration it had, and the next step begins now in the bin
- * the limiter asks for.  (Giving the woken particles density and force now instead,
- * and the second half kick with them, was tried: in the Sedov blast at 32^3 it took
- * 50% more updates, the wake-ups cascading, for the same energy error, 1.4e-3.)
- * In the same pass: the spread of the bins, and the health of every particle;
- * returns 0, or -1 when the run must stop. */
-static int close_steps(struct run_state *s, struct particle *P, int npart,
-                       const struct params *par)
-{
-    const unsigned char *active = s->tree.active;
-    const int *wake_bin = s->tree.wake_bin;
-    long long lo = TIMEBIN_MAX + 1, hi = 0, woken = 0;
-    int collapse = npart, sick = npart;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, active, wake_bin) reduction(+ : woken) \
-    reduction(min : lo, collapse, sick) reduction(max : hi) schedule(static)
-    for (int i = 0; i < npart; i++) {
-        struct particle *p = &P[i];
-        if (active[i]) {
-            kick_particle(p, par, 0.5 * bin_time(s, p->TimeBin));
-            synchronise_particle(p);
-            begin_step(s, p, next_bin(p, par, wake_bin[i]));
-        } else if (wake_bin[i] > p->TimeBin) {
-            double elapsed = tick_time(s, (double)(s->TiCurrent - p->TiBegin));
-            kick_particle(p, par, elapsed - 0.5 * bin_time(s, p->TimeBin));
-            synchronise_particle(p);
-            begin_step(s, p, wake_bin[i]);
-            woken++;
-        }
-        lo = MIN(lo, p->TimeBin);
-        hi = MAX(hi, p->TimeBin);
-        if (collapsed(s, p->TimeBin) && i < collapse)
-            collapse = i;
-        if (!healthy(p) && i < sick)
-            sick = i;
-    }
-    s->Woken += woken;
-    /* a NaN or a negative entropy also collapses the step: name the cause first */
-    return report_unhealthy(s, P, npart, sick) ||
-           note_bins(s, P, npart, par, lo, hi, collapse);
-}
-
-/* From one output to the next (or until max_seconds have passed), a tick at a time. */
-int run_evolve(struct run_state *s, struct particle *P, int npart,
-               const struct params *par, double t_end, double max_seconds)
-{
-    double start = wall_seconds();
-    if (s->TiCurrent == TIMEBASE)
-        begin_interval(s, P, npart, t_end);
-    while (s->TiCurrent < TIMEBASE) {
-        long long next = open_steps(s, P, npart, par);
-        s->NActive = drift_to(s, P, npart, par, next);
-        s->TiCurrent = next;
-        s->Time = next == TIMEBASE ? t_end : s->SegmentStart + tick_time(s, (double)next);
-        if (update_tree(s, P, npart) || compute_forces(s, P, npart, par))
-            return -1;
-        s->Step++;
-        s->Updates += s->NActive;
-        s->UpdatesSinceBuild += s->NActive;
-        if (close_steps(s, P, npart, par))
-            return -1;
-        if (wall_seconds() - start > max_seconds)
-            break;
-    }
-    return 0;
-}
-
-#else /* the global step */
-
-static void mark_all_active(struct run_state *s, int npart)
+/* The hooks of run_init and run_resume (sph.h): every particle is always active, the
+ * first step is the Courant step of the start's forces, and a restart's step comes
+ * with its state. */
+void mark_all_active(struct run_state *s, int npart)
 {
     (void)s;
     (void)npart;
 }
 
-static int begin_first_steps(struct run_state *s, struct particle *P, int npart,
-                             const struct params *par)
+int begin_first_steps(struct run_state *s, struct particle *P, int npart,
+                      const struct params *par)
 {
     s->Dt = global_timestep(P, npart, par);
     return 0;
 }
 
-static void resume_timeline(struct run_state *s, struct particle *P, int npart)
+void resume_timeline(struct run_state *s, struct particle *P, int npart)
 {
     (void)s, (void)P, (void)npart;
 }
@@ -549,7 +286,17 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
     }
     return 0;
 }
-#endif
+
+/* For the progress line and the tests: -1 for the active particles, the bins and the
+ * wake-ups, as every particle is updated in every step. */
+void run_time_bins(const struct run_state *s, int *nactive, int *min_bin, int *max_bin,
+                   long long *woken)
+{
+    (void)s;
+    *nactive = *min_bin = *max_bin = -1;
+    *woken = -1;
+}
+#endif /* the global step */
 
 int run_init(struct run_state *s, struct particle *P, int npart, const struct params *par,
              double time, int initial_entropy)
@@ -607,21 +354,3 @@ int run_resume(struct run_state *s, struct particle *P, int npart, double time,
 }
 
 void run_free(struct run_state *s) { tree_free(&s->tree); }
-
-/* For the progress line and the tests: the particles updated in the last step, the
- * spread of the time bins and the particles woken so far; -1 with the global step,
- * where every particle is updated in every step. */
-void run_time_bins(const struct run_state *s, int *nactive, int *min_bin, int *max_bin,
-                   long long *woken)
-{
-#ifdef INDIVIDUAL_TIMESTEPS
-    *nactive = s->NActive;
-    *min_bin = s->MinBin;
-    *max_bin = s->MaxBin;
-    *woken = s->Woken;
-#else
-    (void)s;
-    *nactive = *min_bin = *max_bin = -1;
-    *woken = -1;
-#endif
-}

@@ -367,7 +367,8 @@ static inline void limit_neighbours(const struct tree *t, const struct particle 
 }
 #endif
 
-/* ---- integrate.c: kick-drift-kick leapfrog between outputs ---- */
+/* ---- integrate.c: kick-drift-kick leapfrog between outputs, and what the individual
+ * time steps share with it; integrate_individual.c: the individual time steps ---- */
 #define ERRMSG_LEN 2048
 struct run_error {
     int code; /* 0: fine */
@@ -415,6 +416,29 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
 void run_free(struct run_state *s);
 void run_time_bins(const struct run_state *s, int *nactive, int *min_bin, int *max_bin,
                    long long *woken);
+
+/* Defined by each integrator (integrate.c for the global step, integrate_individual.c
+ * for individual steps), for run_init and run_resume. */
+void mark_all_active(struct run_state *s, int npart); /* for the start's forces */
+int begin_first_steps(struct run_state *s, struct particle *P, int npart,
+                      const struct params *par); /* the first step, from those forces */
+void resume_timeline(struct run_state *s, struct particle *P, int npart); /* restarts */
+
+/* integrate.c, shared by both integrators: one definition each. */
+double wall_seconds(void); /* monotonic clock, for max_seconds */
+/* kick v, A (and alpha) by dt of their rates */
+void kick_particle(struct particle *p, const struct params *par, double dt);
+/* drift by dt and predict to tau after the middle of the particle's step */
+void drift_particle(struct particle *p, const struct params *par, double dt, double tau);
+void synchronise_particle(struct particle *p); /* predicted = kicked, after a kick */
+int build_tree(struct run_state *s, struct particle *P, int npart); /* P in tree order */
+int compute_forces(struct run_state *s, struct particle *P, int npart,
+                   const struct params *par); /* density and force of the active ones */
+int healthy(const struct particle *p); /* finite, rho > 0, A > 0 */
+/* The stops of a run, with the message and its likely fix; each returns -1, and
+ * report_unhealthy 0 when bad == npart (no particle is unhealthy). */
+int report_unhealthy(struct run_state *s, const struct particle *P, int npart, int bad);
+int fail_collapse(struct run_state *s, double dt);
 
 /* ---- output.c: snapshot rows as text ---- */
 #define ROW_VALUE_WIDTH 25 /* "%.17g" of a double: at most 24 characters, and one more */
