@@ -112,7 +112,7 @@ static int fail(struct run_state *s, int code, const char *msg)
 
 int fail_collapse(struct run_state *s, double dt)
 {
-    char msg[256];
+    char msg[ERRMSG_LEN];
     snprintf(msg, sizeof(msg),
              "the time step collapsed to %g (below %g) at step %lld, t = %.10g; "
              "lower CourantFac" RAISE_VISCOSITY DRAINED_ENTROPY,

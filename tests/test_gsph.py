@@ -291,9 +291,10 @@ def test_pressure_ratio_1e5(build, tmp_path):
     # grows (+1.96 by t = 0.1 when it was let run): the run stops once it is off by half
     (dict(CourantFac=1.0), False, ["total energy has changed", "lower CourantFac"]),
     (dict(CourantFac=2.0), False, ["check 'entropy > 0' failed", "lower CourantFac"]),
-    # one particle in the right half: its entropy drains (gsph.h), the step shrinks
+    # one particle in the right half: its entropy drains (gsph.h), the step shrinks;
+    # the message's advice whole, to its last words
     (dict(RightDensity=1e-3, RightPressure=1e-4, Ngrid=2000), False,
-     ["time step collapsed", "near vacuum"]),
+     ["time step collapsed", "near vacuum", "add particles there or use a periodic box"]),
     (dict(Gamma=1666), False, ["failed at step 0", "check Gamma"]),
 ], ids=["courant-1", "courant-2", "near-vacuum", "gamma-1666"])
 def test_stress_cases(build, tmp_path, changes, completes, phrases):
