@@ -58,7 +58,7 @@ static inline void raise_bin(int *bin, int least)
  * i's next step is at most 2^TIMEBIN_LIMIT times theirs, and theirs at most
  * 2^TIMEBIN_LIMIT times the one i is about to take (from its own criterion and the
  * first condition).  A sleeping neighbour whose wake_bin so rises above its bin is
- * woken at the end of this step (integrate.c, Durier & Dalla Vecchia 2012). */
+ * woken at the end of this step (integrate_individual.c, Durier & Dalla Vecchia 2012). */
 void limit_neighbours(const struct tree *t, const struct particle *P, int i,
                       const int *ngb, int n, const struct params *par)
 {
