@@ -333,13 +333,17 @@ def as_float(row, key):
 
 def label_ticks(axis, limits):
     """Plain numbers (0.3, 20) on a log axis; of the minor ticks all labelled on an
-    axis shorter than a decade, 2 and 5 on one up to three decades, none beyond, so
-    that labels never overlap."""
+    axis shorter than a decade (with ticks at 1.2, 1.5 and 2.5 too), 2 and 5 on one up
+    to three decades, none beyond, so that labels never overlap."""
     decades = np.log10(limits[1] / limits[0])
-    shown = range(2, 10) if decades < 1 else (2, 5) if decades < 3 else ()
+    if decades < 1:
+        axis.set_minor_locator(matplotlib.ticker.LogLocator(
+            subs=(1.2, 1.5, 2, 2.5, 3, 4, 5, 6, 7, 8, 9)))
+    shown = (2, 5) if decades < 3 else ()
 
     def minor(v, _):
-        return f"{v:g}" if round(v / 10 ** np.floor(np.log10(v) + 1e-9)) in shown else ""
+        coeff = v / 10 ** np.floor(np.log10(v) + 1e-9)
+        return f"{v:g}" if decades < 1 or round(coeff) in shown else ""
     axis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     axis.set_minor_formatter(matplotlib.ticker.FuncFormatter(minor))
 

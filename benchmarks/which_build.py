@@ -89,7 +89,18 @@ def scene_rows(scene, sets):
     out.append(row(scene, "(c) cheapest to reach (a)'s error", o,
                    f"{n:.0f}" if exact else f"{n} (its smallest)", slides[1],
                    f"{c:.3g}" if exact else f"<= {c:.3g}"))
-    return out, reach
+    return out, reach, noise_note(sets["plain"], slides_n, c)
+
+
+def noise_note(ladder, ngrid, cpu):
+    """A warning when (c)'s CPU seconds lie inside the spread of (a)'s repeats."""
+    row = next(p for p in ladder if p[0] == ngrid)
+    lo, hi = (float(v) for v in row[3].partition("(")[2].rstrip(")").split("..")) \
+        if "(" in row[3] else (row[2], row[2])
+    if lo <= cpu <= hi or cpu >= row[2]:
+        return ("No set is measurably cheaper than (a): (c)'s CPU seconds are (a)'s own "
+                "or inside the spread of its repeats.")
+    return ""
 
 
 def meta_line(scene):
@@ -108,7 +119,7 @@ def scene_section(scene):
     rows = read_csv(os.path.join(RESULTS, f"{scene}.csv"))
     key, label = ERROR_MEASURES[scene]
     sets = ladders(rows, key)
-    table, reach = scene_rows(scene, sets)
+    table, reach, note = scene_rows(scene, sets)
     lines = [f"### {scene}", "",
              f"Error: {label} ({key}). (c) is the set that reaches the error of (a) in the "
              "fewest CPU seconds (user + sys), interpolated log-log in CPU seconds and "
@@ -120,7 +131,8 @@ def scene_section(scene):
     costs = ", ".join(f"{o} {v[0]:.3g}" + ("" if v[2] else " (upper bound)")
                       if v else f"{o} never"
                       for o, v in sorted(reach.items(), key=lambda x: OPTION_NAMES.index(x[0])))
-    lines += ["", f"CPU s to reach (a)'s error, per set: {costs}.", "", meta_line(scene), ""]
+    lines += ["", f"CPU s to reach (a)'s error, per set: {costs}. {note}".rstrip(), "",
+              meta_line(scene), ""]
     return lines
 
 
