@@ -16,6 +16,7 @@ benchmarks/results/which_build.md: per scene a table of
 Each row names the option set, its OPT line and its parameter file (whose OPT line
 accuracy_vs_speed checks).  The error is the scene's chart's (ERROR_MEASURES).
 """
+import argparse
 import json
 import math
 import os
@@ -136,7 +137,8 @@ def scene_section(scene):
     return lines
 
 
-def main():
+def main(argv=None):
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args(argv)
     lines = ["## Which build for which scene", "",
              "Written by `python benchmarks/which_build.py` from the runs of "
              "`benchmarks/accuracy_vs_speed.py` (one run per scene; CPU seconds compare "
