@@ -65,7 +65,7 @@ BUILD_FOLDER = os.path.join(ROOT, "benchmarks", ".builds")
 # (name, OPT flags beyond the scene's)
 OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"),
                ("REDUCEVISC+AC", " -DREDUCEVISC -DAC"),
-               # the best KH set (README, "Kelvin-Helmholtz against a grid code")
+               # the best KH set (docs/validation.md, "McNally et al.'s smooth state")
                ("REDUCEVISC+AC+WENDLAND_C4", " -DREDUCEVISC -DAC -DWENDLAND_C4"),
                # the same runs with individual time steps (issue 15)
                ("plain IT", " -DINDIVIDUAL_TIMESTEPS"),

@@ -1,4 +1,5 @@
-"""The numbers of the README's "Godunov SPH" section, GSPH beside the slides' builds.
+"""The Godunov SPH numbers of docs/validation.md and docs/performance.md, GSPH beside
+the slides' builds.
 
     python benchmarks/gsph_numbers.py [--part tube stress sedov kh cost] [--ngrid N ...]
 

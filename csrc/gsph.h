@@ -32,7 +32,7 @@
  *   as if it were his W(sqrt(2) h).  His cubic interpolation, the Hermite cubic
  *   V(s) = A s^3 + B s^2 + C s + D through V_j, V_i with the slopes -(grad rho . e)/rho^2
  *   at s = -r/2, r/2, gives V2 = D^2 + (2BD + C^2) l^2 + 3 (2AC + B^2) l^4 + 15 A^2 l^6;
- *   measured (README, "Godunov SPH"), it lowers the tube's L1 errors by 11-24% but
+ *   measured (docs/validation.md, "Tried, and not kept"), it lowers the tube's L1 errors by 11-24% but
  *   raises the Sedov blast's L1 of v_r by 26% and of P by 32% (21% and 23% with
  *   monotone slopes), so the linear form is kept.
  * - Reconstruction: q_L = q_j + (dq/ds)_j r/2, q_R = q_i - (dq/ds)_i r/2 for rho, P

@@ -21,7 +21,7 @@ NOT_WITH_REASON = {"GSPH": "Godunov SPH has no artificial viscosity"}
 
 def _within(lo, hi, open_lo=False):
     """(check, rule) for lo <= v <= hi (lo < v with open_lo).  The bounds mark where a
-    value stops being a choice anyone makes and becomes a typo (README, "Parameter
+    value stops being a choice anyone makes and becomes a typo (docs/options.md, "Parameter
     files"); values inside them that a run cannot survive are stopped by its checks."""
     if open_lo:
         return (lambda v: lo < v <= hi, f"must be in ({lo:g}, {hi:g}]")

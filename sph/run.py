@@ -38,7 +38,7 @@ INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
 # ... and the one that stops the run: every scheme here keeps the total energy to about
-# 1e-3 (README, stress matrix); a change by half of it is no discretisation error but
+# 1e-3 (docs/stability.md, the stress matrix); a change by half of it is no discretisation error but
 # an integration that has failed (GSPH at CourantFac 1.0 more than doubles it while
 # every field stays finite and positive)
 ENERGY_STOP = 0.5
