@@ -113,6 +113,12 @@ static inline void riemann_star(double rho_l, double u_l, double p_l, double c_l
         else
             hi = p;
         double next = p - f / (d_l + d_r);
+        /* A step below half an ulp: p is converged.  Two states a round-off apart (the
+         * ambient gas ahead of a blast: half the pairs at Sedov 32^3) have f at the
+         * guess of the size of round-off; the bracket test below would then reject
+         * next == p and bisect, 6 or 21 evaluations instead of 1, to a p* off by 1e-6. */
+        if (next == p)
+            break;
         if (!(next > lo && next < hi))
             next = isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * p;
         step = next - p;

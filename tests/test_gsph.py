@@ -104,6 +104,22 @@ def test_pair_solver_vacuum(core):
     assert core.riemann(left, right, 1.4) == (0.0, 0.0)
 
 
+
+@pytest.mark.parametrize("p", [1e-6, 1.0033893e-06, 2.5])
+@pytest.mark.parametrize("ulps", [1, 2, 3])
+def test_pair_solver_on_states_a_round_off_apart(core, p, ulps):
+    """Two gases at rest whose pressures differ by a few ulp (the ambient gas ahead of
+    the Sedov blast, half the pairs at 32^3): p* lies between them.  A Newton step
+    below half an ulp once failed the bracket test and set off a bisection that
+    stopped 1e-6 away from p*."""
+    p_r = p
+    for _ in range(ulps):
+        p_r = math.nextafter(p_r, math.inf)
+    for left, right in (((1.0, 0.0, p), (1.0, 0.0, p_r)), ((1.0, 0.0, p_r), (1.0, 0.0, p))):
+        p_star, u_star = core.riemann(left, right, 5.0 / 3.0)
+        assert p <= p_star <= p_r, (left, right, p_star)
+        assert abs(u_star) < 1e-12 * math.sqrt(p)
+
 # ------------------------------------------------------------------- 2. the build
 
 @pytest.mark.parametrize("others", [["REDUCEVISC"], ["AC"], ["REDUCEVISC", "AC"]])
