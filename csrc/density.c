@@ -20,6 +20,14 @@
  * rarely leaves it (0.35% of the particles re-gather in the Sedov blast), and every
  * candidate between h and the margin costs a kernel evaluation per Newton step. */
 #define SEARCH_MARGIN 1.03
+/* With individual steps the candidates include the j with r_ij < h_j (the tree's
+ * scatter search): the sleeping ones among them are force neighbours of i that keep no
+ * list of their own (keep_neighbours).  They are beyond h_i and add zeros to the sums. */
+#ifdef INDIVIDUAL_TIMESTEPS
+#define DENSITY_SCATTER 1
+#else
+#define DENSITY_SCATTER 0
+#endif
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
 #define H_MAX_ITER 200
 
@@ -124,7 +132,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
                 break; /* outside the gathered neighbours: gather again */
         }
         radius = SEARCH_MARGIN * h;
-        if (ngb_gather(t, P[i].Pos, radius, 0, &w->single, &w->list))
+        if (ngb_gather(t, P[i].Pos, radius, DENSITY_SCATTER, &w->single, &w->list))
             return -2;
         r = neighbour_distances(&w->list);
     }
@@ -143,25 +151,11 @@ static void set_density(struct particle *pi, const struct neighbour_sums *s)
     pi->CurlVel = dnorm * s->curl / rho;
 }
 
-#ifdef INDIVIDUAL_TIMESTEPS
-/* Count particle i's neighbours inside h, i itself included (the list's r2 holds
- * distances r here, see neighbour_distances).  No gather list is kept: with individual
- * steps the force pass walks the tree, as the lists of the sleeping particles are not
- * current. */
-static int keep_neighbours(struct tree *t, struct particle *P, int i,
-                           const struct ngb_list *list)
-{
-    (void)t;
-    int n = 0;
-    for (int k = 0; k < list->n; k++)
-        n += list->r2[k] < P[i].Hsml;
-    P[i].NumNgb = n;
-    return 0;
-}
-#else
 /* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
  * count its neighbours, i itself included (the list's r2 holds distances r here, see
- * neighbour_distances); returns 1 if the list does not fit. */
+ * neighbour_distances); with individual steps the sleeping j with h_i <= r_ij < h_j
+ * follow it (sph.h, struct tree: the candidates hold them, DENSITY_SCATTER).  Returns
+ * 1 if the lists do not fit. */
 static int keep_neighbours(struct tree *t, struct particle *P, int i,
                            const struct ngb_list *list)
 {
@@ -177,9 +171,22 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
     }
     t->ngather[i] = n;
     P[i].NumNgb = n + 1; /* i is in its own list: r = 0 */
+#ifdef INDIVIDUAL_TIMESTEPS
+    int m = n;
+    for (int k = 0; k < list->n; k++) {
+        int j = list->idx[k];
+        /* a sleeping j's h is not written in this pass */
+        if (list->r2[k] >= h && !t->active[j] && list->r2[k] < P[j].Hsml) {
+            if (m < cap)
+                g[m] = j;
+            m++;
+        }
+    }
+    t->nsleeping[i] = m - n;
+    n = m;
+#endif
     return n > cap;
 }
-#endif
 
 static void pack_density_input(struct density_input *in, const struct particle *p)
 {
@@ -190,37 +197,27 @@ static void pack_density_input(struct density_input *in, const struct particle *
     in->Mass = p->Mass;
 }
 
-/* Room for the gather lists of the global step's force pass (none with individual
- * steps); returns 0, or -1 when out of memory. */
+/* Room for the gather lists of the force pass; returns 0, or -1 when out of memory. */
 static int reserve_gather_lists(struct tree *t, const struct params *par)
 {
 #ifdef INDIVIDUAL_TIMESTEPS
-    (void)t;
-    (void)par;
-    return 0;
-#else
-    return ngb_reserve_gather(t, t->gather_cap ? t->gather_cap : (int)(2.0 * par->Nngb) + 16);
+    tree_list_active(t);
 #endif
+    return ngb_reserve_gather(t, t->gather_cap ? t->gather_cap : (int)(2.0 * par->Nngb) + 16);
 }
 
 /* After the density pass: the transposed gather lists for the force pass, or, when a
  * list overflowed, room for longer ones next step (the force pass then walks the
- * tree); returns 0, or -1 when out of memory.  Nothing with individual steps. */
+ * tree); returns 0, or -1 when out of memory. */
 static int prepare_force_lists(struct tree *t, int overflow)
 {
-#ifdef INDIVIDUAL_TIMESTEPS
-    (void)overflow;
-    t->gather_ok = 0;
-    return 0;
-#else
     t->gather_ok = !overflow;
     if (!overflow)
         return ngb_transpose(t);
     int most = 0;
-    for (int i = 0; i < t->npart; i++)
-        most = MAX(most, t->ngather[i]);
+    for (int k = 0; k < force_rows(t); k++)
+        most = MAX(most, stored_neighbours(t, row_particle(t, k)));
     return ngb_reserve_gather(t, most + most / 4 + 8);
-#endif
 }
 
 int compute_density(struct particle *P, int npart, const struct params *par,
@@ -252,14 +249,15 @@ int compute_density(struct particle *P, int npart, const struct params *par,
                 if (is_active(t, i))
                     radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
             active_bounds(t, group, centre, half, &hmax);
-            if (ngb_collect(t, centre, half, radius, 0, &w->group)) {
+            if (ngb_collect(t, centre, half, radius, DENSITY_SCATTER, &w->group)) {
                 nomem = 1;
                 continue;
             }
             for (int i = first; i < end; i++) {
                 if (!is_active(t, i))
                     continue;
-                if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, 0, &w->list)) {
+                if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, DENSITY_SCATTER,
+                               &w->list)) {
                     nomem = 1;
                     continue;
                 }

@@ -297,7 +297,9 @@ static void drop_self(struct ngb_list *list, int i)
 
 /* Gather + scatter neighbours (r < max(h_i, h_j)): particle i's gather list and the
  * one-sided rest from the transpose (tree.c), or, when a gather list overflowed,
- * from the tree, collected once per group. */
+ * from the tree, collected once per group.  With individual steps, of the active
+ * particles only (the rows of the lists, sph.h), whose lists include their sleeping
+ * one-sided neighbours (density.c). */
 int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                         const struct tree *t)
 {
@@ -319,10 +321,13 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
              * in 2-D, 8% in 1-D, the same in 3-D: in the three scenes the halves of the
              * tree order carry about the same work. */
 #pragma omp for schedule(static)
-            for (int i = 0; i < npart; i++) {
-                force_on(&P[i], in, i, t->gather + t->gather_start[i], t->ngather[i],
-                         &t->scatter[t->scatter_start[i]],
-                         t->scatter_start[i + 1] - t->scatter_start[i], par);
+            for (int k = 0; k < force_rows(t); k++) {
+                int i = row_particle(t, k), ngather = stored_neighbours(t, i);
+                const int *gather = t->gather + t->gather_start[i];
+                const int *scatter = &t->scatter[t->scatter_start[k]];
+                int nscatter = t->scatter_start[k + 1] - t->scatter_start[k];
+                force_on(&P[i], in, i, gather, ngather, scatter, nscatter, par);
+                limit_neighbours(t, P, i, gather, ngather, scatter, nscatter, par);
             }
         } else {
 #pragma omp for schedule(dynamic, 2)
@@ -345,7 +350,7 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                     }
                     drop_self(&w->list, i);
                     force_on(&P[i], in, i, w->list.idx, w->list.n, NULL, 0, par);
-                    limit_neighbours(t, P, i, w->list.idx, w->list.n, par);
+                    limit_neighbours(t, P, i, w->list.idx, w->list.n, NULL, 0, par);
                 }
             }
         }

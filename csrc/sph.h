@@ -290,8 +290,59 @@ struct tree {
     int *wake_bin; /* the least bin the limiter allows each particle's next step: a
                       maximum that the force pass raises from both sides of a pair
                       (timestep.c); in tree order, beside `active` */
+    /* The active particles in tree order (tree_list_active): the rows of the force
+     * pass, whose one-sided lists the transpose makes among them alone.  Sleeping
+     * particles keep no lists: an active particle's density pass stores, after its
+     * gather list, its nsleeping[i] sleeping neighbours j with h_i <= r_ij < h_j, whose
+     * h does not change in the pass. */
+    int *active_list, nactive;
+    int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
+    int *nsleeping;
 #endif
 };
+
+/* The rows of the force lists: every particle with the global step, the active ones
+ * with individual steps.  row_particle(t, k) is row k's particle, row_of(t, i) the
+ * row of particle i (-1 when it has none). */
+static inline int force_rows(const struct tree *t)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return t->nactive;
+#else
+    return t->npart;
+#endif
+}
+
+static inline int row_particle(const struct tree *t, int k)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return t->active_list[k];
+#else
+    (void)t;
+    return k;
+#endif
+}
+
+static inline int row_of(const struct tree *t, int i)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return t->active_rank[i];
+#else
+    (void)t;
+    return i;
+#endif
+}
+
+/* How many neighbours particle i's slot of t->gather holds: its gather list, and with
+ * individual steps its sleeping one-sided neighbours after it. */
+static inline int stored_neighbours(const struct tree *t, int i)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return t->ngather[i] + t->nsleeping[i];
+#else
+    return t->ngather[i];
+#endif
+}
 
 /* Whether particle i (in tree order) gets density and force now: always with the
  * global step. */
@@ -328,6 +379,9 @@ void active_bounds(const struct tree *t, const struct node *group, double centre
                    double half[DIM], double *hmax);
 void tree_refit(struct tree *t, const struct particle *P);
 void tree_update_hmax(struct tree *t, const struct particle *P);
+#ifdef INDIVIDUAL_TIMESTEPS
+void tree_list_active(struct tree *t);
+#endif
 struct ngb_work *ngb_thread_work(const struct tree *t);
 int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
                 double radius, int scatter, struct ngb_ranges *ranges);
@@ -356,14 +410,16 @@ double particle_timestep(const struct particle *p, const struct params *par);
 #ifdef INDIVIDUAL_TIMESTEPS
 long long timestep_bin(double dt, const struct params *par);
 void limit_neighbours(const struct tree *t, const struct particle *P, int i,
-                      const int *ngb, int n, const struct params *par);
+                      const int *ngb, int n, const int *more, int m,
+                      const struct params *par);
 #else
 double global_timestep(const struct particle *P, int npart, const struct params *par);
 /* The global step needs no limiter. */
 static inline void limit_neighbours(const struct tree *t, const struct particle *P, int i,
-                                    const int *ngb, int n, const struct params *par)
+                                    const int *ngb, int n, const int *more, int m,
+                                    const struct params *par)
 {
-    (void)t, (void)P, (void)i, (void)ngb, (void)n, (void)par;
+    (void)t, (void)P, (void)i, (void)ngb, (void)n, (void)more, (void)m, (void)par;
 }
 #endif
 

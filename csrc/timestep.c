@@ -54,22 +54,28 @@ static inline void raise_bin(int *bin, int least)
 }
 
 /* The time-step limiter (Saitoh & Makino 2009; SWIFT's timestep_limiter_iact.h), in
- * the force pass of particle i, whose step ends now, over its force neighbours ngb[]:
- * i's next step is at most 2^TIMEBIN_LIMIT times theirs, and theirs at most
- * 2^TIMEBIN_LIMIT times the one i is about to take (from its own criterion and the
- * first condition).  A sleeping neighbour whose wake_bin so rises above its bin is
- * woken at the end of this step (integrate_individual.c, Durier & Dalla Vecchia 2012). */
+ * the force pass of particle i, whose step ends now, over its force neighbours, the
+ * n of ngb[] and the m of more[]: i's next step is at most 2^TIMEBIN_LIMIT times
+ * theirs, and theirs at most 2^TIMEBIN_LIMIT times the one i is about to take (from
+ * its own criterion and the first condition).  A sleeping neighbour whose wake_bin so
+ * rises above its bin is woken at the end of this step (integrate_individual.c,
+ * Durier & Dalla Vecchia 2012). */
 void limit_neighbours(const struct tree *t, const struct particle *P, int i,
-                      const int *ngb, int n, const struct params *par)
+                      const int *ngb, int n, const int *more, int m,
+                      const struct params *par)
 {
     long long most = 0;
     for (int k = 0; k < n; k++)
         most = MAX(most, t->hydro[ngb[k]].TimeBin);
+    for (int k = 0; k < m; k++)
+        most = MAX(most, t->hydro[more[k]].TimeBin);
     int next = (int)MAX(timestep_bin(particle_timestep(&P[i], par), par),
                         most - TIMEBIN_LIMIT);
     raise_bin(&t->wake_bin[i], next);
     for (int k = 0; k < n; k++)
         raise_bin(&t->wake_bin[ngb[k]], next - TIMEBIN_LIMIT);
+    for (int k = 0; k < m; k++)
+        raise_bin(&t->wake_bin[more[k]], next - TIMEBIN_LIMIT);
 }
 #else
 double global_timestep(const struct particle *P, int npart, const struct params *par)

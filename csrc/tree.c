@@ -57,7 +57,10 @@ int tree_alloc(struct tree *t, int npart)
 #ifdef INDIVIDUAL_TIMESTEPS
     t->active = calloc((size_t)npart + 1, 1);
     t->wake_bin = calloc((size_t)npart + 1, sizeof(int));
-    if (!t->active || !t->wake_bin) {
+    t->active_list = malloc(sizeof(int) * ((size_t)npart + 1));
+    t->active_rank = malloc(sizeof(int) * ((size_t)npart + 1));
+    t->nsleeping = calloc((size_t)npart + 1, sizeof(int));
+    if (!t->active || !t->wake_bin || !t->active_list || !t->active_rank || !t->nsleeping) {
         tree_free(t);
         return -1;
     }
@@ -101,6 +104,9 @@ void tree_free(struct tree *t)
 #ifdef INDIVIDUAL_TIMESTEPS
     free(t->active);
     free(t->wake_bin);
+    free(t->active_list);
+    free(t->active_rank);
+    free(t->nsleeping);
 #endif
     memset(t, 0, sizeof(*t));
 }
@@ -644,7 +650,7 @@ int *ngb_gather_slot(struct tree *t, int i)
     struct ngb_work *w = ngb_thread_work(t);
     size_t at = (size_t)i * (size_t)t->gather_cap;
     if (w->gather_last == i - 1)
-        at = t->gather_start[i - 1] + (size_t)MIN(t->ngather[i - 1], t->gather_cap);
+        at = t->gather_start[i - 1] + (size_t)MIN(stored_neighbours(t, i - 1), t->gather_cap);
     w->gather_last = i;
     t->gather_start[i] = at;
     return t->gather + at;
@@ -660,19 +666,33 @@ static inline int in_gather_list_of(const struct tree *t, int j, int i)
     return sqrt(distance2_to(t, pos, i)) < XH(t, DIM, j);
 }
 
-/* The force pass's scatter neighbours that are not gather neighbours: for each j,
- * the i (ascending) with h_j <= r_ij < h_i, which have j in their gather list while j
- * does not have them in its own.  With j's gather list these are all of j's force
- * neighbours (r < max(h_i, h_j)), each once.  Compressed rows; each
- * thread counts and then fills for its own block of i, blocks in order, so every row
- * comes out sorted whatever the thread count.  Needs the converged h in t->xh
- * (tree_update_hmax). */
+#ifdef INDIVIDUAL_TIMESTEPS
+/* The active particles, ascending, and the row of each (sph.h: force_rows). */
+void tree_list_active(struct tree *t)
+{
+    int n = 0;
+    for (int i = 0; i < t->npart; i++) {
+        t->active_rank[i] = t->active[i] ? n : -1;
+        if (t->active[i])
+            t->active_list[n++] = i;
+    }
+    t->nactive = n;
+}
+#endif
+
+/* The force pass's scatter neighbours that are not gather neighbours: for each row j
+ * (sph.h: force_rows), the rows i (ascending) with h_j <= r_ij < h_i, which have j in
+ * their gather list while j does not have them in its own.  With j's gather list
+ * these are all of j's force neighbours among the rows (r < max(h_i, h_j)), each
+ * once.  Compressed rows, indexed by row; each thread counts and then fills for its
+ * own block of rows, blocks in order, so every row comes out sorted whatever the
+ * thread count.  Needs the converged h in t->xh (tree_update_hmax). */
 int ngb_transpose(struct tree *t)
 {
-    int n = t->npart, *start = t->scatter_start;
+    int n = force_rows(t), *start = t->scatter_start;
     int total = 0;
-    for (int i = 0; i < n; i++)
-        total += t->ngather[i];
+    for (int k = 0; k < n; k++)
+        total += t->ngather[row_particle(t, k)];
     /* room for the worst case, every entry one-sided */
     if (reserve((void **)&t->scatter, &t->scatter_cap, total, sizeof(int)))
         return -1;
@@ -693,13 +713,14 @@ int ngb_transpose(struct tree *t)
         memset(count, 0, sizeof(int) * (size_t)n);
         /* count; a one-sided entry j is noted for the fill as ~j (negative), which the
          * fill turns back: only this thread reads the lists of its block meanwhile */
-        for (int i = lo; i < hi; i++) {
-            int *g = gather + gather_start[i];
-            for (int k = 0, m = ngather[i]; k < m; k++) {
-                int j = g[k], one = !in_gather_list_of(t, j, i);
-                count[j] += one;
-                if (one)
-                    g[k] = ~j;
+        for (int k = lo; k < hi; k++) {
+            int i = row_particle(t, k), *g = gather + gather_start[i];
+            for (int q = 0, m = ngather[i]; q < m; q++) {
+                int j = g[q], row = row_of(t, j), one = row >= 0 && !in_gather_list_of(t, j, i);
+                if (one) {
+                    count[row]++;
+                    g[q] = ~j;
+                }
             }
         }
 #pragma omp barrier
@@ -717,12 +738,12 @@ int ngb_transpose(struct tree *t)
             }
             start[n] = next;
         }
-        for (int i = lo; i < hi; i++) {
-            int *g = gather + gather_start[i];
-            for (int k = 0, m = ngather[i]; k < m; k++)
-                if (g[k] < 0) {
-                    g[k] = ~g[k];
-                    scatter[count[g[k]]++] = i;
+        for (int k = lo; k < hi; k++) {
+            int i = row_particle(t, k), *g = gather + gather_start[i];
+            for (int q = 0, m = ngather[i]; q < m; q++)
+                if (g[q] < 0) {
+                    g[q] = ~g[q];
+                    scatter[count[row_of(t, g[q])]++] = i;
                 }
         }
     }
