@@ -7,9 +7,9 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DTHREE_D_SEDOV
 #OPT += -DREDUCEVISC
 #OPT += -DAC
-#OPT += -DGSPH            # beyond the slides: Godunov SPH (README); not with REDUCEVISC, AC, INDIVIDUAL_TIMESTEPS
+#OPT += -DGSPH            # beyond the slides: Godunov SPH (README); not with REDUCEVISC, AC
 #OPT += -DWENDLAND_C4     # beyond the slides: Wendland C4 kernel (README)
-#OPT += -DINDIVIDUAL_TIMESTEPS   # beyond the slides: individual time steps (README); not with GSPH
+#OPT += -DINDIVIDUAL_TIMESTEPS   # beyond the slides: individual time steps (README)
 
 SYSTYPE = "with_omp"
 #SYSTYPE = "without_omp"

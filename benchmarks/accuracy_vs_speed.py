@@ -6,7 +6,8 @@
                                            [--max-ngrid GSPH 32 ...] [--redraw]
 
 For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, REDUCEVISC + AC +
-WENDLAND_C4, the first three with individual time steps, GSPH; --options picks some)
+WENDLAND_C4, the first three with individual time steps, GSPH with both; --options picks
+some)
 and each Ngrid of a ladder (--max-ngrid cuts a set's ladder short), the scene's
 parameter file of that option set (SCENES[scene]["files"]; a set without one is
 skipped, and the output says so) is run with its own build (sph.variants) and
@@ -71,8 +72,8 @@ OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"),
                ("plain IT", " -DINDIVIDUAL_TIMESTEPS"),
                ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS"),
                ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS"),
-               # Godunov SPH (issue 16; it does not combine with individual time steps)
-               ("GSPH", " -DGSPH"))
+               # Godunov SPH, with the global step and with individual time steps
+               ("GSPH", " -DGSPH"), ("GSPH IT", " -DGSPH -DINDIVIDUAL_TIMESTEPS"))
 OPTION_NAMES = [name for name, _ in OPTION_SETS]
 # one colour per set of flags, shared by a set and its individual-step twin
 BASE_NAMES = [name for name in OPTION_NAMES if not name.endswith(" IT")]
@@ -91,7 +92,8 @@ SCENES = {
                       files={"plain": "shocktube", "REDUCEVISC": "shock_variable_alpha",
                              "REDUCEVISC+AC": "shock_ac", "plain IT": "shocktube_it",
                              "REDUCEVISC IT": "shock_variable_alpha_it",
-                             "REDUCEVISC+AC IT": "shock_ac_it", "GSPH": "shock_gsph"},
+                             "REDUCEVISC+AC IT": "shock_ac_it", "GSPH": "shock_gsph",
+                             "GSPH IT": "shock_gsph_it"},
                       ladder=(96, 200, 400, 800, 1600, 3200, 4000), quick=(96, 400, 1600),
                       # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
                       # which every loop runs serially
@@ -103,13 +105,15 @@ SCENES = {
                       "REDUCEVISC+AC": "kh_mcnally3",
                       "REDUCEVISC+AC+WENDLAND_C4": "kh_mcnally_wendland",
                       "plain IT": "kh_mcnally_it", "REDUCEVISC IT": "kh_mcnally2_it",
-                      "REDUCEVISC+AC IT": "kh_mcnally3_it", "GSPH": "kh_mcnally_gsph"},
+                      "REDUCEVISC+AC IT": "kh_mcnally3_it", "GSPH": "kh_mcnally_gsph",
+                      "GSPH IT": "kh_mcnally_gsph_it"},
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
     "sedov": dict(flag="THREE_D_SEDOV", folder="sedov",
                   files={"plain": "sedov", "REDUCEVISC": "sedov2", "REDUCEVISC+AC": "sedov3",
                          "plain IT": "sedov_it", "REDUCEVISC IT": "sedov2_it",
-                         "REDUCEVISC+AC IT": "sedov3_it", "GSPH": "sedov_gsph"},
+                         "REDUCEVISC+AC IT": "sedov3_it", "GSPH": "sedov_gsph",
+                         "GSPH IT": "sedov_gsph_it"},
                   ladder=(16, 24, 32, 48, 64), quick=(16, 24), changes={},
                   # the speed-up run stops at t = 0.01: a quarter of the blast, a third of
                   # the steps of the full run, so that 1-thread runs at 64^3 stay short

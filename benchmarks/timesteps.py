@@ -9,11 +9,12 @@ Every run is the slides' parameter file (sph.variants builds, the CLI as a user 
 it, snapshots included), on 1 thread, and is measured as a whole process: CPU seconds
 (user + sys, median of --repeats runs), particle updates, largest resident size.
 
-- sedov: sedov, sedov2, sedov3 at Ngrid 32 and 64, global step and individual steps:
+- sedov: sedov, sedov2, sedov3, sedov_gsph (--sets) at Ngrid 32 and 64, global step and individual steps:
   steps, updates, CPU, shock radius (peak bin, outer half maximum), binned peak over
   the exact 4, binned L1 of rho, P, v_r inside 1.2 r_s, energy drift.
-- scaling: plain Sedov at Ngrid 16, 24, 32, 48, 64, 96 in both modes: CPU seconds and
-  updates against N, with the fitted log-log slopes (chart timesteps_scaling.png).
+- scaling: Sedov, plain and GSPH, at Ngrid 16, 24, 32, 48, 64, 96 in both modes (the
+  global step's GSPH to 48): CPU seconds and updates against N, with the fitted
+  log-log slopes (chart timesteps_scaling.png).
 - tube, kh: the shock tube (Ngrid 400 and 4000) and the slides' KH (Ngrid 64 and 128,
   to t = 2) in both modes: CPU, L1 errors, the mode amplitude M(t).
 - big: Sedov 128^3 (2.1 million particles) to t = 0.04 with individual steps: time
@@ -44,8 +45,12 @@ from sph.snapshot import read_snapshot  # noqa: E402
 CSV = os.path.join(bench.RESULTS, "timesteps.csv")
 COLUMNS = ("part",) + bench.COLUMNS + ("max_rss_mb", "mode_1", "mode_2")
 PAIRS = (("plain", "plain IT"), ("REDUCEVISC", "REDUCEVISC IT"),
-         ("REDUCEVISC+AC", "REDUCEVISC+AC IT"))
+         ("REDUCEVISC+AC", "REDUCEVISC+AC IT"), ("GSPH", "GSPH IT"))
 SCALING_NGRID = (16, 24, 32, 48, 64, 96)
+# plain SPH and GSPH in both step modes; the global step's GSPH, 3-4 times the cost of
+# plain per update, stops at 48^3 (its 64^3 run alone would take half an hour)
+SCALING_SETS = PAIRS[0] + PAIRS[-1]
+SCALING_MAX = {"GSPH": 48}
 BIG_NGRID = 64  # from here on one repeat (--big-repeats)
 
 
@@ -108,8 +113,10 @@ def part_sedov(args):
 def part_scaling(args):
     rows = []
     for ngrid in args.scaling_ngrid:
-        for options in PAIRS[0]:
-            big = ngrid > BIG_NGRID or (ngrid == BIG_NGRID and options == "plain")
+        for options in SCALING_SETS:
+            if ngrid > SCALING_MAX.get(options, ngrid):
+                continue
+            big = ngrid > BIG_NGRID or (ngrid == BIG_NGRID and not options.endswith(" IT"))
             rows.append(run("scaling", "sedov", options, ngrid,
                             args.big_repeats if big else args.repeats))
     return rows
@@ -150,15 +157,16 @@ def chart_scaling(rows):
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
     for ax, key, label in zip(axes, ("cpu_s", "updates"),
                               ("CPU seconds (1 thread, whole process)", "particle updates")):
-        for k, options in enumerate(PAIRS[0]):
+        for k, options in enumerate(SCALING_SETS):
             pts = sorted((float(r["n"]), float(r[key])) for r in rows
                          if r["options"] == options)
             if not pts:
                 continue
             n, y = np.array(pts).T
-            name = "individual steps" if options.endswith(" IT") else "global step"
-            ax.loglog(n, y, "o-", color=f"C{k}",
-                      label=f"{name}: slope {slope(rows, options, key):.2f}")
+            mode = "individual steps" if options.endswith(" IT") else "global step"
+            scheme = "GSPH" if options.startswith("GSPH") else "SPH"
+            ax.loglog(n, y, "o-" if scheme == "SPH" else "s--", color=f"C{k}",
+                      label=f"{scheme}, {mode}: slope {slope(rows, options, key):.2f}")
         ax.set_xlabel("particles N (Sedov, Ngrid^3)")
         ax.set_ylabel(label)
         ax.legend()

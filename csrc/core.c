@@ -110,6 +110,9 @@ static const struct field fields[] = {
 #endif
 #ifdef INDIVIDUAL_TIMESTEPS
     INTEGER_FIELD(TimeBin), INTEGER_FIELD(TiBegin),
+#ifdef GSPH
+    FIELD(GradDensity, DIM), FIELD(GradPressure, DIM), FIELD(Shear, NSHEAR),
+#endif
 #endif
     INTEGER_FIELD(ID),
 };

@@ -215,8 +215,33 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
     }
 }
 
+#ifdef INDIVIDUAL_TIMESTEPS
+/* Copy the gradients between a particle and its packed input: a particle keeps those
+ * of its last update while it sleeps (sph.h), for its active neighbours' pairs. */
+#define COPY_GRADIENTS(to, from)                                                         \
+    do {                                                                                 \
+        for (int d = 0; d < DIM; d++) {                                                  \
+            (to)->GradDensity[d] = (from)->GradDensity[d];                               \
+            (to)->GradPressure[d] = (from)->GradPressure[d];                             \
+        }                                                                                \
+        for (int k = 0; k < NSHEAR; k++)                                                 \
+            (to)->Shear[k] = (from)->Shear[k];                                           \
+    } while (0)
+
+static inline void keep_gradients(struct hydro_input *in, const struct particle *p)
+{
+    COPY_GRADIENTS(in, p);
+}
+
+static inline void store_gradients(struct particle *p, const struct hydro_input *in)
+{
+    COPY_GRADIENTS(p, in);
+}
+#endif
+
 /* Pack what the force loop reads of particle i, with its divisions done; the
- * gradients follow in complete_inputs. */
+ * gradients follow in complete_inputs (with individual steps, a sleeping particle's
+ * are those it keeps). */
 static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 {
     for (int d = 0; d < DIM; d++) {
@@ -232,6 +257,10 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
     in->Pressure = p->Pressure;
     in->SoundSpeed = p->SoundSpeed;
     in->Mass = p->Mass;
+#ifdef INDIVIDUAL_TIMESTEPS
+    in->TimeBin = p->TimeBin;
+    keep_gradients(in, p); /* a sleeping particle's, from its last density pass */
+#endif
 }
 
 /* Gradients of rho, P and (the symmetric part of) v of particle i from the n
@@ -274,22 +303,29 @@ static void gradients_of(struct hydro_input *in, int i, const int *idx, int n)
 #endif
 }
 
-/* Every particle's gradients, once all are packed: from the gather lists of the
- * density pass, or, where a list overflowed, from the tree.  Runs inside the force
- * pass's parallel region, w the thread's buffers; returns -1 when out of memory. */
-static int complete_inputs(const struct particle *P, struct hydro_input *in, int npart,
+/* The gradients of the rows (every particle, or the active ones with individual
+ * steps, sph.h) once all are packed: from the gather lists of the density pass, or,
+ * where a list overflowed, from the tree.  Runs inside the force pass's parallel
+ * region, w the thread's buffers; returns -1 when out of memory. */
+static int complete_inputs(struct particle *P, struct hydro_input *in, int npart,
                            const struct tree *t, struct ngb_work *w)
 {
+    (void)npart;
     int nomem = 0;
 #pragma omp for schedule(static)
-    for (int i = 0; i < npart; i++) {
+    for (int k = 0; k < force_rows(t); k++) {
+        int i = row_particle(t, k);
         if (t->gather_ok) {
             gradients_of(in, i, t->gather + t->gather_start[i], t->ngather[i]);
         } else if (ngb_gather(t, P[i].Pos, P[i].Hsml, 0, &w->single, &w->list)) {
             nomem = 1;
+            continue;
         } else {
             gradients_of(in, i, w->list.idx, w->list.n);
         }
+#ifdef INDIVIDUAL_TIMESTEPS
+        store_gradients(&P[i], &in[i]);
+#endif
     }
     return nomem ? -1 : 0;
 }

@@ -243,7 +243,7 @@ static void finish_rates(struct particle *p, const struct pair_sums *s, const st
 }
 
 /* Standard SPH's pairs read nothing that needs the neighbours' packed inputs. */
-static inline int complete_inputs(const struct particle *P, struct hydro_input *in, int npart,
+static inline int complete_inputs(struct particle *P, struct hydro_input *in, int npart,
                                   const struct tree *t, struct ngb_work *w)
 {
     (void)P, (void)in, (void)npart, (void)t, (void)w;

@@ -35,9 +35,6 @@
 #if defined(GSPH) && (defined(REDUCEVISC) || defined(AC))
 #error "GSPH has no artificial viscosity: REDUCEVISC and AC do not combine with it"
 #endif
-#if defined(GSPH) && defined(INDIVIDUAL_TIMESTEPS)
-#error "GSPH's gradient pass reads the gather lists, which INDIVIDUAL_TIMESTEPS does not keep"
-#endif
 
 #ifndef OMP
 #define OMP 1
@@ -71,6 +68,12 @@
 static inline long long bin_ticks(long long bin) { return 1LL << (TIMEBIN_MAX - bin); }
 #endif
 
+#ifdef GSPH
+/* The symmetric velocity gradient (dv_a/dx_b + dv_b/dx_a)/2 by its distinct
+ * components: xx (1-D); xx yy xy (2-D); xx yy zz xy xz yz (3-D). */
+#define NSHEAR (DIM * (DIM + 1) / 2)
+#endif
+
 /* One particle.  All fields are 8 bytes so that numpy can mirror the struct; the
  * field table in core.c tells Python the names, offsets and types. */
 struct particle {
@@ -100,6 +103,11 @@ struct particle {
 #ifdef INDIVIDUAL_TIMESTEPS
     long long TimeBin; /* the step is DtOutput / 2^TimeBin */
     long long TiBegin; /* tick at which the step began */
+#ifdef GSPH
+    /* GSPH's gradients (gsph.h) of the particle's last update, which the pairs of its
+     * active neighbours read while it sleeps */
+    double GradDensity[DIM], GradPressure[DIM], Shear[NSHEAR];
+#endif
 #endif
     long long ID;
 };
@@ -187,12 +195,6 @@ struct density_input {
     double VelPred[DIM];
     double Mass;
 };
-
-#ifdef GSPH
-/* The symmetric velocity gradient (dv_a/dx_b + dv_b/dx_a)/2 by its distinct
- * components: xx (1-D); xx yy xy (2-D); xx yy zz xy xz yz (3-D). */
-#define NSHEAR (DIM * (DIM + 1) / 2)
-#endif
 
 /* What the force loop reads of a particle, packed in tree order so that the
  * neighbours of a particle are a few cache lines, with the per-particle divisions

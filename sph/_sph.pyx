@@ -111,7 +111,8 @@ def particle_dtype():
         length = particle_field_length(k)
         names.append(name)
         base = np.int64 if particle_field_integer(k) else np.float64
-        formats.append((base, (length,)) if name in ("Pos", "Vel", "VelPred", "Acc") else base)
+        vector = length > 1 or name in ("Pos", "Vel", "VelPred", "Acc")  # (1,) in 1-D too
+        formats.append((base, (length,)) if vector else base)
         offsets.append(particle_field_offset(k))
     return np.dtype({"names": names, "formats": formats, "offsets": offsets,
                      "itemsize": particle_size()})

@@ -16,7 +16,7 @@ SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
            "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DWENDLAND_C4, "
-           "-DINDIVIDUAL_TIMESTEPS (not with -DGSPH), -DPERIODIC=<box size>, -DOMP=<threads>")
+           "-DINDIVIDUAL_TIMESTEPS, -DPERIODIC=<box size>, -DOMP=<threads>")
 
 
 class OptError(ValueError):
@@ -72,12 +72,6 @@ def parse_opt(opt):
                        "artificial viscosity or conduction to tune; in the Makefile comment "
                        "out 'OPT += -DGSPH' or "
                        + " and ".join(f"'OPT += -D{name}'" for name in clash))
-    if "GSPH" in flags and "INDIVIDUAL_TIMESTEPS" in flags:
-        # GSPH's gradient pass reads the gather lists, which individual steps do not keep
-        raise OptError("OPT flag -DGSPH does not combine with -DINDIVIDUAL_TIMESTEPS yet: "
-                       "Godunov SPH's gradients need every particle's neighbour list, which "
-                       "the individual steps do not keep; in the Makefile comment out one "
-                       "of 'OPT += -DGSPH' and 'OPT += -DINDIVIDUAL_TIMESTEPS'")
     return flags
 
 

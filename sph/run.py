@@ -32,8 +32,9 @@ RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "RampWidth", "BegTime", "DtOutput")
 RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc",
                   "DtEntropy", "DivVel", "Alpha", "DtAlpha",
                   # individual time steps: the bins, and what a sleeping particle's
-                  # neighbours read of it before it is next active
-                  "TimeBin", "DhsmlDensityFactor", "CurlVel")
+                  # neighbours read of it before it is next active (GSPH: its gradients)
+                  "TimeBin", "DhsmlDensityFactor", "CurlVel",
+                  "GradDensity", "GradPressure", "Shear")
 INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning

@@ -133,15 +133,6 @@ def test_gsph_does_not_combine_with_viscosity_options(others):
         assert f"-D{other}" in message and f"'OPT += -D{other}'" in message
 
 
-def test_gsph_does_not_combine_with_individual_timesteps():
-    """GSPH's gradient pass reads the gather lists, which an individual-step build does
-    not keep: the combination is refused, naming both Makefile lines."""
-    with pytest.raises(OptError) as info:
-        parse_opt("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS")
-    message = str(info.value)
-    assert "'OPT += -DGSPH'" in message and "'OPT += -DINDIVIDUAL_TIMESTEPS'" in message
-
-
 def test_setup_stops_on_the_conflict(tmp_path):
     """`make` (setup.py) stops before compiling, one line naming both flags."""
     env = dict(os.environ, OPT="-DTWO_D_KH -DGSPH -DAC", SYSTYPE="with_omp")

@@ -165,6 +165,10 @@ INDIVIDUAL_CASES = {
                    1, 3),
     "3d": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2",
            scene_params("sedov/sedov.param", Ngrid=16, MaxTime=0.02), 1, 2),
+    # GSPH: a sleeping particle's gradients are those of its last update, which every
+    # particle has at an output
+    "3d-gsph": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+                scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=16, MaxTime=0.02), 1, 2),
 }
 
 

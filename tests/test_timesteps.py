@@ -21,6 +21,8 @@ from sph.variants import Build
 SEDOV_IND = "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2"
 TUBE_IND = "-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2"
 SEDOV = scene_params("sedov/sedov.param", Ngrid=24)
+SEDOV_GSPH_IND = "-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2"
+SEDOV_GSPH_24 = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=24, OutputFileBase="sedov")
 SEDOV_RAW = os.path.join(ROOT, "sedov", "sedov_raw")
 TIMEBASE = 2 ** 52  # ticks per output interval (csrc/sph.h)
 
@@ -40,9 +42,9 @@ def no_limiter(tmp_path_factory):
             os.environ["CFLAGS"] = old
 
 
-def run_sedov(variant, folder):
+def run_sedov(variant, folder, values=SEDOV):
     os.makedirs(folder)
-    write_param(folder, "sedov.param", **SEDOV)
+    write_param(folder, "sedov.param", **values)
     result = variant.run("sedov.param", folder)
     assert result.returncode == 0, result.stderr
     cols = read_snapshot(os.path.join(folder, "sedov_4.txt"))[1]
@@ -77,6 +79,25 @@ def test_limiter_and_wakeups_keep_the_blast_right(build, no_limiter, tmp_path):
     assert abs(unlimited["energy"]) > 0.05
     assert unlimited["half_max"] > limited["half_max"] + 0.02
     assert unlimited["vr"] > 1.3 * limited["vr"]
+
+
+def test_gsph_with_individual_steps_is_the_global_steps_blast(build, tmp_path):
+    """Godunov SPH with individual steps (sedov_gsph.param at 24^3 to t = 0.04): a
+    sleeping particle's gradients are those of its last update.  Measured: binned
+    L1(rho) 0.3060 against the global step's 0.3058, L1(P) 2.470 against 2.472, L1(v_r)
+    0.3001 against 0.3001, shock (outer half maximum) +2.85% against +2.88%, energy
+    -1.7e-3 against +3.7e-4.  L1 within 10% and the shock radius within 1 percentage
+    point of the global run, as for standard SPH; the energy bound is that of the
+    standard SPH test above, 3e-3."""
+    values = dict(SEDOV_GSPH_24)
+    global_ = run_sedov(build("-DTHREE_D_SEDOV -DGSPH -DOMP=2"), str(tmp_path / "global"), values)
+    individual = run_sedov(build(SEDOV_GSPH_IND), str(tmp_path / "individual"), values)
+    print(f"\nGSPH Sedov 24^3: global {global_}\n  individual {individual}")
+    assert individual["woken"] > 0
+    for column in ("rho", "P", "vr"):
+        assert abs(individual[column] / global_[column] - 1.0) < 0.10, column
+    assert abs(individual["half_max"] - global_["half_max"]) < 0.01
+    assert abs(individual["energy"]) < 3e-3
 
 
 def test_every_output_is_a_synchronisation_point(build):
