@@ -175,6 +175,9 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
     int m = n;
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
+        /* every force neighbour of i is a candidate (active ones get their state anyway);
+         * several threads may mark the same j, with the same value */
+        __atomic_store_n(&t->needed[j], 1, __ATOMIC_RELAXED);
         /* a sleeping j's h is not written in this pass */
         if (list->r2[k] >= h && !t->active[j] && list->r2[k] < P[j].Hsml) {
             if (m < cap)
@@ -304,7 +307,22 @@ void eos_particle(struct particle *p, double gamma)
     p->Balsara = adiv / (adiv + p->CurlVel + 1e-4 * p->SoundSpeed / p->Hsml);
 }
 
-/* The equation of state of the particles whose density was just computed. */
+/* Whether particle i needs its equation of state now: when its density was just
+ * computed, or, with individual steps, when it sleeps and an active particle reads it
+ * (its density was predicted in the drift); the mark is then cleared. */
+static inline int needs_eos(const struct tree *t, int i)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    int needed = t->active[i] || t->needed[i];
+    t->needed[i] = 0;
+    return needed;
+#else
+    return is_active(t, i);
+#endif
+}
+
+/* The equation of state of the particles whose density was just computed, and of the
+ * sleeping ones they read. */
 void compute_eos(struct particle *P, int npart, const struct params *par,
                  const struct tree *t)
 {
@@ -312,6 +330,6 @@ void compute_eos(struct particle *P, int npart, const struct params *par,
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart, gamma, t) \
     schedule(static)
     for (int i = 0; i < npart; i++)
-        if (is_active(t, i))
+        if (needs_eos(t, i))
             eos_particle(&P[i], gamma);
 }

@@ -169,16 +169,17 @@ static long long open_steps(const struct run_state *s, struct particle *P, int n
 /* Every particle drifted to tick `next`, so that an active particle sees each
  * neighbour where it is then, and marked active if its step ends there (returns how
  * many).  A particle that sleeps through `next` predicts its density too,
- * rho ~ exp(-div v t), and the pressure and sound speed from it (GADGET-2's
- * predict.c); its wake_bin, like everyone's, starts again from 0. */
+ * rho ~ exp(-div v t) (GADGET-2's predict.c), and, if an active particle reads it,
+ * its pressure and sound speed from that after the density pass (compute_eos); its
+ * wake_bin, like everyone's, starts again from 0. */
 static int drift_to(struct run_state *s, struct particle *P, int npart,
                     const struct params *par, long long next)
 {
-    double dt = tick_time(s, (double)(next - s->TiCurrent)), gamma = par->Gamma;
+    double dt = tick_time(s, (double)(next - s->TiCurrent));
     unsigned char *active = s->tree.active;
     int *wake_bin = s->tree.wake_bin, n = 0;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, next, dt, gamma, active, wake_bin) reduction(+ : n) \
+    shared(s, P, npart, par, next, dt, active, wake_bin) reduction(+ : n) \
     schedule(static)
     for (int i = 0; i < npart; i++) {
         struct particle *p = &P[i];
@@ -188,10 +189,8 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
         wake_bin[i] = 0;
         active[i] = p->TiBegin + step == next;
         n += active[i];
-        if (!active[i]) {
+        if (!active[i])
             p->Density *= exp(-p->DivVel * dt);
-            eos_particle(p, gamma);
-        }
     }
     return n;
 }

@@ -298,6 +298,9 @@ struct tree {
      * gather list, its nsleeping[i] sleeping neighbours j with h_i <= r_ij < h_j, whose
      * h does not change in the pass. */
     int *active_list, nactive;
+    /* the sleeping particles an active one reads in this step, marked by the density
+     * pass: compute_eos brings their pressure and sound speed to the present (density.c) */
+    unsigned char *needed;
     int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
     int *nsleeping;
 #endif

@@ -60,7 +60,9 @@ int tree_alloc(struct tree *t, int npart)
     t->active_list = malloc(sizeof(int) * ((size_t)npart + 1));
     t->active_rank = malloc(sizeof(int) * ((size_t)npart + 1));
     t->nsleeping = calloc((size_t)npart + 1, sizeof(int));
-    if (!t->active || !t->wake_bin || !t->active_list || !t->active_rank || !t->nsleeping) {
+    t->needed = calloc((size_t)npart + 1, 1);
+    if (!t->active || !t->wake_bin || !t->active_list || !t->active_rank || !t->nsleeping ||
+        !t->needed) {
         tree_free(t);
         return -1;
     }
@@ -107,6 +109,7 @@ void tree_free(struct tree *t)
     free(t->active_list);
     free(t->active_rank);
     free(t->nsleeping);
+    free(t->needed);
 #endif
     memset(t, 0, sizeof(*t));
 }
