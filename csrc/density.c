@@ -91,6 +91,51 @@ static void sum_neighbours(const struct density_input *in, int i,
 #endif
 }
 
+/* The Newton steps' sums alone, g(h) + target and dg/dh, in the order and with the
+ * arithmetic of sum_neighbours, so that the iteration and the h it converges to are
+ * the same bits. */
+static void sum_constraint(const struct density_input *in, const struct ngb_list *list,
+                           const double *r, double h, struct neighbour_sums *s)
+{
+    double hinv = 1.0 / h, sum_w = 0.0, dg = 0.0;
+    for (int k = 0; k < list->n; k++) {
+        const struct density_input *pj = &in[list->idx[k]];
+        double u = r[k] * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
+        sum_w += pj->Mass * w;
+        dg -= pj->Mass * dw * u * hinv;
+    }
+    s->w = sum_w;
+    s->dg = dg;
+}
+
+/* The sums of a Newton step, and those at the h it stops at.  The global step predicts
+ * h well (1.6 sums per particle in the Sedov blast at 32^3): each step takes all the
+ * sums, and the last one's are the density's.  An active particle's h is predicted
+ * over its whole step (2.75 sums per particle): the steps take g and dg/dh alone, and
+ * the rest are summed once at the end, a second pass over the candidates. */
+static inline void newton_sums(const struct density_input *in, int i,
+                               const struct ngb_list *list, const double *r, double h,
+                               struct neighbour_sums *s)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    (void)i;
+    sum_constraint(in, list, r, h, s);
+#else
+    sum_neighbours(in, i, list, r, h, s);
+#endif
+}
+
+static inline void final_sums(const struct density_input *in, int i,
+                              const struct ngb_list *list, const double *r, double h,
+                              struct neighbour_sums *s)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    sum_neighbours(in, i, list, r, h, s);
+#else
+    (void)in, (void)i, (void)list, (void)r, (void)h, (void)s;
+#endif
+}
+
 /* Replace the list's squared distances by distances, in place: every use below
  * needs r, and taking the root once saves one per Newton iteration. */
 static double *neighbour_distances(struct ngb_list *list)
@@ -115,11 +160,13 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     int iter = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            sum_neighbours(t->density, i, &w->list, r, h, s);
+            newton_sums(t->density, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
-            if (fabs(g) <= H_TOLERANCE * target)
+            if (fabs(g) <= H_TOLERANCE * target) {
+                final_sums(t->density, i, &w->list, r, h, s);
                 return 0;
+            }
             if (g < 0.0)
                 lo = h;
             else
@@ -136,6 +183,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             return -2;
         r = neighbour_distances(&w->list);
     }
+    final_sums(t->density, i, &w->list, r, P[i].Hsml, s);
     return -1;
 }
 
