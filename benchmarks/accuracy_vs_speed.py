@@ -6,8 +6,8 @@
                                            [--max-ngrid GSPH 32 ...] [--redraw]
 
 For each scene, each option set (plain, REDUCEVISC, REDUCEVISC + AC, REDUCEVISC + AC +
-WENDLAND_C4, the first three with individual time steps, GSPH with both; --options picks
-some)
+WENDLAND_C4, the first three with individual time steps, GSPH with both, plain with
+individual steps and REFRESH_SLEEPERS; --options picks some)
 and each Ngrid of a ladder (--max-ngrid cuts a set's ladder short), the scene's
 parameter file of that option set (SCENES[scene]["files"]; a set without one is
 skipped, and the output says so) is run with its own build (sph.variants) and
@@ -73,7 +73,9 @@ OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"),
                ("REDUCEVISC IT", " -DREDUCEVISC -DINDIVIDUAL_TIMESTEPS"),
                ("REDUCEVISC+AC IT", " -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS"),
                # Godunov SPH, with the global step and with individual time steps
-               ("GSPH", " -DGSPH"), ("GSPH IT", " -DGSPH -DINDIVIDUAL_TIMESTEPS"))
+               ("GSPH", " -DGSPH"), ("GSPH IT", " -DGSPH -DINDIVIDUAL_TIMESTEPS"),
+               # individual steps whose sleeping neighbours are refreshed at every step
+               ("plain IT+REFRESH", " -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS"))
 OPTION_NAMES = [name for name, _ in OPTION_SETS]
 # one colour per set of flags, shared by a set and its individual-step twin
 BASE_NAMES = [name for name in OPTION_NAMES if not name.endswith(" IT")]
@@ -113,7 +115,7 @@ SCENES = {
                   files={"plain": "sedov", "REDUCEVISC": "sedov2", "REDUCEVISC+AC": "sedov3",
                          "plain IT": "sedov_it", "REDUCEVISC IT": "sedov2_it",
                          "REDUCEVISC+AC IT": "sedov3_it", "GSPH": "sedov_gsph",
-                         "GSPH IT": "sedov_gsph_it"},
+                         "GSPH IT": "sedov_gsph_it", "plain IT+REFRESH": "sedov_it_refresh"},
                   ladder=(16, 24, 32, 48, 64), quick=(16, 24), changes={},
                   # the speed-up run stops at t = 0.01: a quarter of the blast, a third of
                   # the steps of the full run, so that 1-thread runs at 64^3 stay short

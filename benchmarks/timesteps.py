@@ -1,4 +1,4 @@
-"""Individual time steps against the global step (issue 15).
+"""Individual time steps against the global step.
 
     python benchmarks/timesteps.py [--part sedov scaling tube kh big] [--repeats 3]
                                    [--big-repeats 1] [--big-threads 1]
@@ -9,16 +9,17 @@ Every run is the slides' parameter file (sph.variants builds, the CLI as a user 
 it, snapshots included), on 1 thread, and is measured as a whole process: CPU seconds
 (user + sys, median of --repeats runs), particle updates, largest resident size.
 
-- sedov: sedov, sedov2, sedov3, sedov_gsph (--sets) at Ngrid 32 and 64, global step and individual steps:
-  steps, updates, CPU, shock radius (peak bin, outer half maximum), binned peak over
-  the exact 4, binned L1 of rho, P, v_r inside 1.2 r_s, energy drift.
+- sedov: sedov, sedov2, sedov3, sedov_gsph (--sets) at Ngrid 32 and 64, global step
+  and individual steps (plain SPH also with -DREFRESH_SLEEPERS): steps, updates, CPU,
+  shock radius (peak bin, outer half maximum), binned peak over the exact 4, binned
+  L1 of rho, P, v_r inside 1.2 r_s, energy drift.
 - scaling: Sedov, plain and GSPH, at Ngrid 16, 24, 32, 48, 64, 96 in both modes (the
-  global step's GSPH to 48): CPU seconds and updates against N, with the fitted
-  log-log slopes (chart timesteps_scaling.png).
+  global step to 64, its GSPH to 48): CPU seconds and updates against N, with the
+  fitted log-log slopes (chart timesteps_scaling.png).
 - tube, kh: the shock tube (Ngrid 400 and 4000) and the slides' KH (Ngrid 64 and 128,
   to t = 2) in both modes: CPU, L1 errors, the mode amplitude M(t).
-- big: Sedov 128^3 (2.1 million particles) to t = 0.04 with individual steps: time
-  and memory.
+- big: Sedov 128^3 (2.1 million particles) to t = 0.04 with individual steps, without
+  and with -DREFRESH_SLEEPERS: time, memory, energy.
 
 Writes benchmarks/results/timesteps.csv (rows of the same part, options and Ngrid are
 replaced) and the charts.  Runs at 96^3 and 128^3 (and the global step at 64^3) take
@@ -47,10 +48,13 @@ COLUMNS = ("part",) + bench.COLUMNS + ("max_rss_mb", "mode_1", "mode_2")
 PAIRS = (("plain", "plain IT"), ("REDUCEVISC", "REDUCEVISC IT"),
          ("REDUCEVISC+AC", "REDUCEVISC+AC IT"), ("GSPH", "GSPH IT"))
 SCALING_NGRID = (16, 24, 32, 48, 64, 96)
-# plain SPH and GSPH in both step modes; the global step's GSPH, 3-4 times the cost of
-# plain per update, stops at 48^3 (its 64^3 run alone would take half an hour)
+# plain SPH and GSPH in both step modes; the global step stops at 64^3 (its 96^3 run
+# would take half an hour), its GSPH, 3-4 times the cost of plain per update, at 48^3
 SCALING_SETS = PAIRS[0] + PAIRS[-1]
-SCALING_MAX = {"GSPH": 48}
+SCALING_MAX = {"plain": 64, "GSPH": 48}
+# individual steps with the sleeping neighbours refreshed (-DREFRESH_SLEEPERS), beside
+# plain SPH's pair in the sedov and big parts
+REFRESHED = "plain IT+REFRESH"
 BIG_NGRID = 64  # from here on one repeat (--big-repeats)
 
 
@@ -103,7 +107,7 @@ def part_sedov(args):
     rows = []
     for ngrid in args.sedov_ngrid:
         for pair in (p for p in PAIRS if p[0] in args.sets):
-            for options in pair:
+            for options in pair + ((REFRESHED,) if pair == PAIRS[0] else ()):
                 big = ngrid >= BIG_NGRID and not options.endswith(" IT")
                 rows.append(run("sedov", "sedov", options, ngrid,
                                 args.big_repeats if big else args.repeats))
@@ -134,7 +138,8 @@ def part_kh(args):
 
 
 def part_big(args):
-    return [run("big", "sedov", "plain IT", 128, args.big_repeats, threads=args.big_threads)]
+    return [run("big", "sedov", options, 128, args.big_repeats, threads=args.big_threads)
+            for options in ("plain IT", REFRESHED)]
 
 
 PARTS = {"sedov": part_sedov, "scaling": part_scaling, "tube": part_tube, "kh": part_kh,

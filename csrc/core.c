@@ -32,6 +32,9 @@ const char *build_options(void)
 #ifdef INDIVIDUAL_TIMESTEPS
         " INDIVIDUAL_TIMESTEPS"
 #endif
+#ifdef REFRESH_SLEEPERS
+        " REFRESH_SLEEPERS"
+#endif
 #ifdef _OPENMP
         " SYSTYPE=with_omp OMP=" STR(OMP)
 #else

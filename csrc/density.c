@@ -271,6 +271,110 @@ static int prepare_force_lists(struct tree *t, int overflow)
     return ngb_reserve_gather(t, most + most / 4 + 8);
 }
 
+/* Count particle i's neighbours inside h, i itself included (the list's r2 holds
+ * distances r here, see neighbour_distances), keeping no list. */
+static void count_neighbours(struct particle *p, const struct ngb_list *list)
+{
+    int n = 0;
+    for (int k = 0; k < list->n; k++)
+        n += list->r2[k] < p->Hsml;
+    p->NumNgb = n;
+}
+
+/* Density of the marked particles (sph.h: active_marks) of every group, whose
+ * candidates are collected once per group; their lists are kept for the force pass
+ * (`keep`), or their neighbours only counted.  A worksharing loop of the density's
+ * parallel region: *failed, *nomem and *overflow are the thread's. */
+static void density_of_marked(struct particle *P, const struct params *par, struct tree *t,
+                              const unsigned char *marks, int keep, struct ngb_work *w,
+                              int *failed, int *nomem, int *overflow)
+{
+    /* static: contiguous groups, mostly the particles this thread packed (hydro.c) */
+#pragma omp for schedule(static)
+    for (int g = 0; g < t->ngroups; g++) {
+        const struct node *group = &t->nodes[t->groups[g]];
+        int first = group->start, end = group->start + group->count;
+        if (!group_has_marked(marks, group))
+            continue;
+        double radius = 0.0, centre[DIM], half[DIM], hmax;
+        for (int i = first; i < end; i++)
+            if (is_marked(marks, i))
+                radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
+        marked_bounds(t, marks, group, centre, half, &hmax);
+        int scatter = keep ? DENSITY_SCATTER : 0; /* the halo keeps no lists: gather only */
+        if (ngb_collect(t, centre, half, radius, scatter, &w->group)) {
+            *nomem = 1;
+            continue;
+        }
+        for (int i = first; i < end; i++) {
+            if (!is_marked(marks, i))
+                continue;
+            if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, scatter,
+                           &w->list)) {
+                *nomem = 1;
+                continue;
+            }
+            struct neighbour_sums sums = {0};
+            int status = solve_hsml(P, i, par, t, w, &sums);
+            if (status == -2) {
+                *nomem = 1;
+                continue;
+            }
+            if (status == -1 && i < *failed)
+                *failed = i;
+            set_density(&P[i], &sums);
+            if (keep)
+                *overflow |= keep_neighbours(t, P, i, &w->list);
+            else
+                count_neighbours(&P[i], &w->list);
+        }
+    }
+}
+
+#ifdef REFRESH_SLEEPERS
+/* The sleeping force neighbours of the active particles (the halo) get h, density, the
+ * grad-h factor, div v and curl v at the present positions, as the active ones do: the
+ * force on an active particle is then the gradient of the thermal energy at its
+ * neighbours' present densities (Springel & Hernquist 2002), not at the drift's
+ * prediction of them.  Their acceleration and time bin stay those of their last
+ * update.  Marked in t->needed by the first pass (keep_neighbours), the halo keeps
+ * its marks for compute_eos. */
+static void refresh_halo(struct particle *P, int npart, const struct params *par,
+                         struct tree *t, struct ngb_work *w, int *failed, int *nomem)
+{
+    unsigned char *halo = t->needed;
+#pragma omp for schedule(static)
+    for (int i = 0; i < npart; i++)
+        halo[i] &= !t->active[i];
+    int unused = 0;
+    density_of_marked(P, par, t, halo, 0, w, failed, nomem, &unused);
+}
+
+/* After refresh_halo: of the sleeping one-sided neighbours j of each active particle i
+ * (sph.h, struct tree), those still reaching it, r_ij < h_j with the refreshed h_j. */
+static void prune_sleeping_lists(struct tree *t, const struct particle *P)
+{
+#pragma omp for schedule(static)
+    for (int k = 0; k < t->nactive; k++) {
+        int i = t->active_list[k], *g = t->gather + t->gather_start[i] + t->ngather[i];
+        if (t->ngather[i] + t->nsleeping[i] > t->gather_cap)
+            continue; /* overflowed: the force pass walks the tree */
+        int n = 0;
+        for (int q = 0; q < t->nsleeping[i]; q++) {
+            int j = g[q];
+            double r2 = 0.0;
+            for (int d = 0; d < DIM; d++) {
+                double dx = nearest_image(P[i].Pos[d] - P[j].Pos[d]);
+                r2 += dx * dx;
+            }
+            if (sqrt(r2) < P[j].Hsml)
+                g[n++] = j;
+        }
+        t->nsleeping[i] = n;
+    }
+}
+#endif
+
 int compute_density(struct particle *P, int npart, const struct params *par,
                     struct tree *t, struct run_error *err)
 {
@@ -288,42 +392,11 @@ int compute_density(struct particle *P, int npart, const struct params *par,
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
             pack_density_input(&t->density[i], &P[i]);
-        /* static: contiguous groups, mostly the particles this thread packed (hydro.c) */
-#pragma omp for schedule(static)
-        for (int g = 0; g < t->ngroups; g++) {
-            const struct node *group = &t->nodes[t->groups[g]];
-            int first = group->start, end = group->start + group->count;
-            if (!group_has_active(t, group))
-                continue;
-            double radius = 0.0, centre[DIM], half[DIM], hmax;
-            for (int i = first; i < end; i++)
-                if (is_active(t, i))
-                    radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
-            active_bounds(t, group, centre, half, &hmax);
-            if (ngb_collect(t, centre, half, radius, DENSITY_SCATTER, &w->group)) {
-                nomem = 1;
-                continue;
-            }
-            for (int i = first; i < end; i++) {
-                if (!is_active(t, i))
-                    continue;
-                if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, DENSITY_SCATTER,
-                               &w->list)) {
-                    nomem = 1;
-                    continue;
-                }
-                struct neighbour_sums sums = {0};
-                int status = solve_hsml(P, i, par, t, w, &sums);
-                if (status == -2) {
-                    nomem = 1;
-                    continue;
-                }
-                if (status == -1 && i < failed)
-                    failed = i;
-                set_density(&P[i], &sums);
-                overflow |= keep_neighbours(t, P, i, &w->list);
-            }
-        }
+        density_of_marked(P, par, t, active_marks(t), 1, w, &failed, &nomem, &overflow);
+#ifdef REFRESH_SLEEPERS
+        refresh_halo(P, npart, par, t, w, &failed, &nomem);
+        prune_sleeping_lists(t, P);
+#endif
     }
     tree_update_hmax(t, P); /* the converged h, for the transpose and the force walk */
     if (nomem || prepare_force_lists(t, overflow)) {
@@ -365,7 +438,9 @@ static inline int needs_eos(const struct tree *t, int i)
     t->needed[i] = 0;
     return needed;
 #else
-    return is_active(t, i);
+    (void)t;
+    (void)i;
+    return 1;
 #endif
 }
 

@@ -333,16 +333,17 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
 #pragma omp for schedule(dynamic, 2)
             for (int g = 0; g < t->ngroups; g++) {
                 const struct node *group = &t->nodes[t->groups[g]];
-                if (!group_has_active(t, group))
+                const unsigned char *marks = active_marks(t);
+                if (!group_has_marked(marks, group))
                     continue;
                 double centre[DIM], half[DIM], hmax;
-                active_bounds(t, group, centre, half, &hmax);
+                marked_bounds(t, marks, group, centre, half, &hmax);
                 if (ngb_collect(t, centre, half, hmax, 1, &w->group)) {
                     nomem = 1;
                     continue;
                 }
                 for (int i = group->start; i < group->start + group->count; i++) {
-                    if (!is_active(t, i))
+                    if (!is_marked(marks, i))
                         continue;
                     if (ngb_select(t, &w->group, P[i].Pos, P[i].Hsml, 1, &w->list)) {
                         nomem = 1;

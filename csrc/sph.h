@@ -7,7 +7,8 @@
  * cost nothing: REDUCEVISC adds the alpha fields only when it is on, and
  * INDIVIDUAL_TIMESTEPS the time bins.  GSPH replaces the standard pair force by
  * Godunov SPH's (gsph.h), which has no artificial viscosity: REDUCEVISC and AC do not
- * combine with it.
+ * combine with it.  REFRESH_SLEEPERS adds to INDIVIDUAL_TIMESTEPS the density of the
+ * sleeping neighbours of the active particles at every step (density.c).
  */
 #ifndef SPH_H
 #define SPH_H
@@ -34,6 +35,10 @@
 
 #if defined(GSPH) && (defined(REDUCEVISC) || defined(AC))
 #error "GSPH has no artificial viscosity: REDUCEVISC and AC do not combine with it"
+#endif
+
+#if defined(REFRESH_SLEEPERS) && !defined(INDIVIDUAL_TIMESTEPS)
+#error "REFRESH_SLEEPERS refreshes the sleeping neighbours of individual time steps: it needs INDIVIDUAL_TIMESTEPS"
 #endif
 
 #ifndef OMP
@@ -349,39 +354,40 @@ static inline int stored_neighbours(const struct tree *t, int i)
 #endif
 }
 
-/* Whether particle i (in tree order) gets density and force now: always with the
- * global step. */
-static inline int is_active(const struct tree *t, int i)
+/* The particles a loop is for, marked in tree order: with the global step every
+ * particle (no marks, NULL); with individual steps the active ones (t->active) or, in
+ * the second density pass, the sleeping neighbours it refreshes (t->needed, density.c). */
+static inline const unsigned char *active_marks(const struct tree *t)
 {
 #ifdef INDIVIDUAL_TIMESTEPS
-    return t->active[i];
+    return t->active;
 #else
     (void)t;
-    (void)i;
-    return 1;
+    return NULL;
 #endif
 }
 
-/* Whether any particle of a group is active. */
-static inline int group_has_active(const struct tree *t, const struct node *group)
+static inline int is_marked(const unsigned char *marks, int i)
 {
-#ifdef INDIVIDUAL_TIMESTEPS
+    return !marks || marks[i];
+}
+
+/* Whether any particle of a group is marked. */
+static inline int group_has_marked(const unsigned char *marks, const struct node *group)
+{
+    if (!marks)
+        return 1;
     for (int i = group->start; i < group->start + group->count; i++)
-        if (t->active[i])
+        if (marks[i])
             return 1;
     return 0;
-#else
-    (void)t;
-    (void)group;
-    return 1;
-#endif
 }
 
 int tree_alloc(struct tree *t, int npart);
 void tree_free(struct tree *t);
 int tree_build(struct tree *t, struct particle *P, int npart);
-void active_bounds(const struct tree *t, const struct node *group, double centre[DIM],
-                   double half[DIM], double *hmax);
+void marked_bounds(const struct tree *t, const unsigned char *marks, const struct node *group,
+                   double centre[DIM], double half[DIM], double *hmax);
 void tree_refit(struct tree *t, const struct particle *P);
 void tree_update_hmax(struct tree *t, const struct particle *P);
 #ifdef INDIVIDUAL_TIMESTEPS

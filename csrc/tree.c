@@ -444,40 +444,37 @@ void tree_refit(struct tree *t, const struct particle *P)
             children_bounds(nodes, k);
 }
 
-/* The box and largest h of a group's active particles, around which the loops collect
- * their neighbours' leaves: with individual steps a group often has a few active
- * particles only (in the Sedov blast at 24^3 this took the tree walks from 12% to
- * N% of the run); with the global step, the group's own box and hmax. */
-void active_bounds(const struct tree *t, const struct node *group, double centre[DIM],
-                   double half[DIM], double *hmax)
+/* The box and largest h of a group's marked particles (sph.h: active_marks), around
+ * which the loops collect their neighbours' leaves: with individual steps a group often
+ * has a few active particles only, whose neighbours lie in a smaller box than the
+ * group's; with the global step (no marks), the group's own box and hmax. */
+void marked_bounds(const struct tree *t, const unsigned char *marks, const struct node *group,
+                   double centre[DIM], double half[DIM], double *hmax)
 {
-#ifdef INDIVIDUAL_TIMESTEPS
     struct node box = *group;
-    double lo[DIM], hi[DIM];
-    for (int d = 0; d < DIM; d++) {
-        lo[d] = INFINITY;
-        hi[d] = -INFINITY;
-    }
-    box.hmax = 0.0;
-    for (int i = group->start; i < group->start + group->count; i++) {
-        if (!t->active[i])
-            continue;
+    if (marks) {
+        double lo[DIM], hi[DIM];
         for (int d = 0; d < DIM; d++) {
-            lo[d] = MIN(lo[d], XH(t, d, i));
-            hi[d] = MAX(hi[d], XH(t, d, i));
+            lo[d] = INFINITY;
+            hi[d] = -INFINITY;
         }
-        box.hmax = MAX(box.hmax, XH(t, DIM, i));
+        box.hmax = 0.0;
+        for (int i = group->start; i < group->start + group->count; i++) {
+            if (!marks[i])
+                continue;
+            for (int d = 0; d < DIM; d++) {
+                lo[d] = MIN(lo[d], XH(t, d, i));
+                hi[d] = MAX(hi[d], XH(t, d, i));
+            }
+            box.hmax = MAX(box.hmax, XH(t, DIM, i));
+        }
+        set_box(&box, lo, hi);
     }
-    set_box(&box, lo, hi);
-    group = &box;
-#else
-    (void)t;
-#endif
     for (int d = 0; d < DIM; d++) {
-        centre[d] = group->centre[d];
-        half[d] = group->half[d];
+        centre[d] = box.centre[d];
+        half[d] = box.half[d];
     }
-    *hmax = group->hmax;
+    *hmax = box.hmax;
 }
 
 /* Refresh h and hmax after the smoothing lengths changed: the leaves from their

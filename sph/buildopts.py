@@ -7,7 +7,7 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC", "GSPH", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS")
+SWITCHES = ("REDUCEVISC", "AC", "GSPH", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS", "REFRESH_SLEEPERS")
 # GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
 NOT_WITH_GSPH = ("REDUCEVISC", "AC")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
@@ -16,7 +16,8 @@ SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
            "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DWENDLAND_C4, "
-           "-DINDIVIDUAL_TIMESTEPS, -DPERIODIC=<box size>, -DOMP=<threads>")
+           "-DINDIVIDUAL_TIMESTEPS, -DREFRESH_SLEEPERS (with -DINDIVIDUAL_TIMESTEPS), "
+           "-DPERIODIC=<box size>, -DOMP=<threads>")
 
 
 class OptError(ValueError):
@@ -72,6 +73,13 @@ def parse_opt(opt):
                        "artificial viscosity or conduction to tune; in the Makefile comment "
                        "out 'OPT += -DGSPH' or "
                        + " and ".join(f"'OPT += -D{name}'" for name in clash))
+    if "REFRESH_SLEEPERS" in flags and "INDIVIDUAL_TIMESTEPS" not in flags:
+        # it refreshes the neighbours that sleep, which only individual steps have
+        raise OptError("OPT flag -DREFRESH_SLEEPERS needs -DINDIVIDUAL_TIMESTEPS: it "
+                       "refreshes the density of the sleeping neighbours of the active "
+                       "particles, and with the global step no particle sleeps; in the "
+                       "Makefile uncomment 'OPT += -DINDIVIDUAL_TIMESTEPS' or comment out "
+                       "'OPT += -DREFRESH_SLEEPERS'")
     return flags
 
 

@@ -267,3 +267,13 @@ def test_changing_opt_rebuilds(tmp_path):
         options.append(import_copy(str(base / "lib"), tag, tmp_path).OPTIONS)
     assert "REDUCEVISC" in options[0].split()
     assert "REDUCEVISC" not in options[1].split()  # not the stale first build
+
+
+def test_refresh_sleepers_needs_individual_timesteps():
+    """-DREFRESH_SLEEPERS refreshes what individual steps leave asleep: without
+    -DINDIVIDUAL_TIMESTEPS it is refused, naming both Makefile lines."""
+    assert "REFRESH_SLEEPERS" in parse_opt("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS")
+    with pytest.raises(OptError) as info:
+        parse_opt("-DTHREE_D_SEDOV -DREFRESH_SLEEPERS")
+    message = str(info.value)
+    assert "'OPT += -DINDIVIDUAL_TIMESTEPS'" in message and "'OPT += -DREFRESH_SLEEPERS'" in message

@@ -169,6 +169,8 @@ INDIVIDUAL_CASES = {
     # particle has at an output
     "3d-gsph": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                 scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=16, MaxTime=0.02), 1, 2),
+    "3d-refresh": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2",
+                   scene_params("sedov/sedov.param", Ngrid=16, MaxTime=0.02), 1, 2),
 }
 
 

@@ -48,6 +48,8 @@ CASES = {
     "3d-sedov-individual": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2", SEDOV_PLAIN),
     "3d-sedov-gsph-individual": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                                  SEDOV_GSPH),
+    "3d-sedov-individual-refresh": (
+        "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2", SEDOV_PLAIN),
 }
 
 

@@ -100,6 +100,24 @@ def test_gsph_with_individual_steps_is_the_global_steps_blast(build, tmp_path):
     assert abs(individual["energy"]) < 3e-3
 
 
+def test_refreshed_sleepers_keep_the_energy_better(build, tmp_path):
+    """The energy drift of individual steps, and its cause: the force on an active
+    particle from sleeping neighbours whose h, density and grad-h factor are the
+    drift's predictions.  -DREFRESH_SLEEPERS gives those neighbours their density at
+    the present positions at every step.  Sedov 24^3 to t = 0.04, measured: energy
+    +1.57e-3 without, +1.10e-3 with (the L1 errors and the shock radius unchanged to
+    3 digits).  The bound, 1.35e-3, lies between the two, 16% above the one and 23%
+    below the other: the build without the refresh fails it."""
+    plain = run_sedov(build(SEDOV_IND), str(tmp_path / "plain"))
+    refreshed = run_sedov(build(SEDOV_IND + " -DREFRESH_SLEEPERS"), str(tmp_path / "refreshed"))
+    print(f"\nSedov 24^3: individual {plain}\n  refreshed {refreshed}")
+    for column in ("rho", "P", "vr"):
+        assert abs(refreshed[column] / plain[column] - 1.0) < 0.10, column
+    assert abs(refreshed["half_max"] - plain["half_max"]) < 0.01
+    assert abs(refreshed["energy"]) < 1.35e-3
+    assert abs(plain["energy"]) > 1.35e-3  # what the refresh mends is there to mend
+
+
 def test_every_output_is_a_synchronisation_point(build):
     """Between outputs the particles step in several bins, most of them asleep at most
     ticks; at each output time every step ends: the run's time is the output time
