@@ -8,6 +8,7 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DREDUCEVISC
 #OPT += -DAC
 #OPT += -DGSPH            # beyond the slides: Godunov SPH (README); not with REDUCEVISC, AC, INDIVIDUAL_TIMESTEPS
+#OPT += -DGSPH_ANRS       # beyond the slides: GSPH with Toro's non-iterative pair solver (README); needs GSPH
 #OPT += -DWENDLAND_C4     # beyond the slides: Wendland C4 kernel (README)
 #OPT += -DINDIVIDUAL_TIMESTEPS   # beyond the slides: individual time steps (README); not with GSPH
 

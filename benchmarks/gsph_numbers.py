@@ -1,7 +1,7 @@
 """The Godunov SPH numbers of docs/validation.md and docs/performance.md, GSPH beside
 the slides' builds.
 
-    python benchmarks/gsph_numbers.py [--part tube stress sedov kh cost] [--ngrid N ...]
+    python benchmarks/gsph_numbers.py [--part tube stress sedov kh cost solver] [--ngrid N ...]
 
 tube: shock_gsph.param and shocktube.param at Ngrid 200, 400, 800, 1600 (or --ngrid),
 t = 0.1: L1 of rho, v, P over |x| <= 0.25 against sph.riemann, the contact blip
@@ -14,7 +14,8 @@ accuracy benchmark's errors and the energy drift.  kh: kh_gsph, kh, kh2, kh3 and
 kh_mcnally_gsph at Ngrid 64 (or --ngrid) to t = 2: M(t), the interface pressure spread
 (sph.khmode.analyse), the error against kh/kh_reference.txt for McNally's state.  cost: CPU seconds per particle
 update of GSPH and plain runs, alternating, 3 each (tube 1600 and 4000, KH 64,
-Sedov 24).
+Sedov 24).  solver: the exact pair Riemann solver against -DGSPH_ANRS's, Sedov 32^3
+(or --ngrid) beside plain SPH alternating 3 times, the tube at Ngrid 400, KH 64.
 Every run is 1 thread, with its own build (sph.variants, benchmarks/.builds).  Sedov
 32^3 takes about 3 CPU minutes with GSPH, KH 128 about as long per run.
 """
@@ -46,7 +47,10 @@ FILES = {"shock_gsph": ("ONE_D_SHOCKTUBE", "shocktube", "GSPH"),
          "sedov3": ("THREE_D_SEDOV", "sedov", "REDUCEVISC AC"),
          "kh_gsph": ("TWO_D_KH", "kh", "GSPH"), "kh": ("TWO_D_KH", "kh", ""),
          "kh2": ("TWO_D_KH", "kh", "REDUCEVISC"), "kh3": ("TWO_D_KH", "kh", "REDUCEVISC AC"),
-         "kh_mcnally_gsph": ("TWO_D_KH", "kh", "GSPH")}
+         "kh_mcnally_gsph": ("TWO_D_KH", "kh", "GSPH"),
+         "shock_gsph_anrs": ("ONE_D_SHOCKTUBE", "shocktube", "GSPH GSPH_ANRS"),
+         "sedov_gsph_anrs": ("THREE_D_SEDOV", "sedov", "GSPH GSPH_ANRS"),
+         "kh_mcnally_gsph_anrs": ("TWO_D_KH", "kh", "GSPH GSPH_ANRS")}
 STRESS = {"pressure ratio 1e5": dict(RightPressure=1e-5),
           "near vacuum": dict(RightDensity=1e-3, RightPressure=1e-4, Ngrid=2000),
           "RightDensity 1e-3 at Ngrid 400": dict(RightDensity=1e-3, RightPressure=1e-4),
@@ -183,10 +187,48 @@ def part_cost():
               flush=True)
 
 
+def part_solver(ngrid):
+    """The pair solvers, exact (-DGSPH) against -DGSPH_ANRS: Sedov at Ngrid (32) beside
+    plain SPH, the three alternating, 3 runs each (CPU medians; the errors are those of
+    the last runs, every run giving the same bits); the tube at Ngrid 400; KH's M(t)
+    for McNally's state at Ngrid 64."""
+    names = ("sedov", "sedov_gsph", "sedov_gsph_anrs")
+    cpus, rows = {n: [] for n in names}, {}
+    for _ in range(3):
+        for name in names:
+            with tempfile.TemporaryDirectory(prefix="gsph_") as folder:
+                (_, cpu, steps, _, updates, _), params = run(name, folder, Ngrid=ngrid)
+                cpus[name].append(cpu)
+                rows[name] = (steps, updates, avs.errors("sedov", folder, params))
+    plain = statistics.median(cpus["sedov"]) / rows["sedov"][1]
+    for name in names:
+        steps, updates, err = rows[name]
+        cpu = statistics.median(cpus[name])
+        print(f"{name:16s} Ngrid {ngrid} CPU {' '.join(f'{c:.1f}' for c in cpus[name])} s "
+              f"(median {cpu:.1f}) steps {steps} updates {updates} "
+              f"{1e6 * cpu / updates:.2f} us/update ratio {cpu / updates / plain:.2f} "
+              + " ".join(f"{k} {v:.4g}" for k, v in err.items()), flush=True)
+    for name in ("shock_gsph", "shock_gsph_anrs"):
+        with tempfile.TemporaryDirectory(prefix="gsph_") as folder:
+            run(name, folder, Ngrid=400)
+            e = tube_errors(read_snapshot(snapshots(folder)[-1])[1])
+        print(f"{name:16s} Ngrid 400 L1 rho {e['rho']:.3e} v {e['v']:.3e} P {e['P']:.3e} "
+              f"blip {e['blip']:.4f}", flush=True)
+    for name in ("kh_mcnally_gsph", "kh_mcnally_gsph_anrs"):
+        with tempfile.TemporaryDirectory(prefix="gsph_") as folder:
+            (_, cpu, _, _, updates, _), _ = run(name, folder, Ngrid=64)
+            paths = snapshots(folder)
+            res = khmode.analyse(paths)
+            error = avs.kh_error(paths)["err_mode"]
+        print(f"{name:20s} Ngrid 64 CPU {cpu:.1f} s {1e6 * cpu / updates:.2f} us/update "
+              + " ".join(f"M({t:g}) {at(res, 'M', t):.4f}" for t in (0.5, 1, 1.5, 2))
+              + f" error {error:.3f}", flush=True)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--part", nargs="+", default=["tube", "stress"],
-                        choices=["tube", "stress", "sedov", "kh", "cost"])
+                        choices=["tube", "stress", "sedov", "kh", "cost", "solver"])
     parser.add_argument("--ngrid", type=int, nargs="+", help="Ngrid of tube, sedov, kh")
     parser.add_argument("--sedov-files", nargs="+", default=["sedov_gsph", "sedov", "sedov3"],
                         choices=["sedov_gsph", "sedov", "sedov3"],
@@ -202,6 +244,8 @@ def main(argv=None):
             part_sedov(args.ngrid or [32], args.sedov_files)
         elif part == "kh":
             part_kh(args.ngrid or [64])
+        elif part == "solver":
+            part_solver((args.ngrid or [32])[0])
         else:
             part_cost()
     return 0

@@ -26,6 +26,9 @@ const char *build_options(void)
 #ifdef GSPH
         " GSPH"
 #endif
+#ifdef GSPH_ANRS
+        " GSPH_ANRS"
+#endif
 #ifdef WENDLAND_C4
         " WENDLAND_C4"
 #endif

@@ -199,7 +199,7 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
             towards(rho_r - rho_i * half, rho_r, rho_l), towards(u_r - v_i * half, u_r, u_l),
             towards(p_r - p_i * half, p_r, p_l), gas.gamma);
         double p_star, u_star;
-        riemann_star(left.rho, left.u, left.p, left.c, right.rho, right.u, right.p, right.c,
+        riemann_pair(left.rho, left.u, left.p, left.c, right.rho, right.u, right.p, right.c,
                      &gas, &p_star, &u_star);
 
         /* V2_ij(h) = D^2 + C^2 l(h)^2, linear interpolation of 1/rho */

@@ -35,6 +35,9 @@
 #if defined(GSPH) && (defined(REDUCEVISC) || defined(AC))
 #error "GSPH has no artificial viscosity: REDUCEVISC and AC do not combine with it"
 #endif
+#if defined(GSPH_ANRS) && !defined(GSPH)
+#error "GSPH_ANRS chooses the pair Riemann solver of GSPH: it needs GSPH"
+#endif
 #if defined(GSPH) && defined(INDIVIDUAL_TIMESTEPS)
 #error "GSPH's gradient pass reads the gather lists, which INDIVIDUAL_TIMESTEPS does not keep"
 #endif

@@ -76,7 +76,7 @@ cdef extern from "riemann.h" nogil:
     struct riemann_gas:
         pass
     riemann_gas make_riemann_gas "riemann_gas"(double gamma)
-    void riemann_star(double rho_l, double u_l, double p_l, double c_l, double rho_r,
+    void riemann_pair(double rho_l, double u_l, double p_l, double c_l, double rho_r,
                       double u_r, double p_r, double c_r, const riemann_gas *g,
                       double *p_star, double *u_star)
 
@@ -161,12 +161,13 @@ def kernel(double[::1] r, double h):
 
 
 def riemann(left, right, double gamma):
-    """(p*, u*) of the C pair solver (csrc/riemann.h) for states (rho, u, p), for tests."""
+    """(p*, u*) of the build's C pair solver (csrc/riemann.h: the exact one, with
+    -DGSPH_ANRS the adaptive non-iterative one) for states (rho, u, p), for tests."""
     cdef double rho_l = left[0], u_l = left[1], p_l = left[2]
     cdef double rho_r = right[0], u_r = right[1], p_r = right[2]
     cdef riemann_gas g = make_riemann_gas(gamma)
     cdef double p_star, u_star
-    riemann_star(rho_l, u_l, p_l, (gamma * p_l / rho_l) ** 0.5, rho_r, u_r, p_r,
+    riemann_pair(rho_l, u_l, p_l, (gamma * p_l / rho_l) ** 0.5, rho_r, u_r, p_r,
                  (gamma * p_r / rho_r) ** 0.5, &g, &p_star, &u_star)
     return p_star, u_star
 

@@ -7,7 +7,7 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC", "GSPH", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS")
+SWITCHES = ("REDUCEVISC", "AC", "GSPH", "GSPH_ANRS", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS")
 # GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
 NOT_WITH_GSPH = ("REDUCEVISC", "AC")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
@@ -15,7 +15,8 @@ VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
 SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
-           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DWENDLAND_C4, "
+           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DGSPH_ANRS (with "
+           "-DGSPH), -DWENDLAND_C4, "
            "-DINDIVIDUAL_TIMESTEPS (not with -DGSPH), -DPERIODIC=<box size>, -DOMP=<threads>")
 
 
@@ -72,6 +73,10 @@ def parse_opt(opt):
                        "artificial viscosity or conduction to tune; in the Makefile comment "
                        "out 'OPT += -DGSPH' or "
                        + " and ".join(f"'OPT += -D{name}'" for name in clash))
+    if "GSPH_ANRS" in flags and "GSPH" not in flags:
+        raise OptError("OPT flag -DGSPH_ANRS chooses the pair Riemann solver of Godunov "
+                       "SPH and needs -DGSPH: in the Makefile uncomment 'OPT += -DGSPH' or "
+                       "comment out 'OPT += -DGSPH_ANRS'")
     if "GSPH" in flags and "INDIVIDUAL_TIMESTEPS" in flags:
         # GSPH's gradient pass reads the gather lists, which individual steps do not keep
         raise OptError("OPT flag -DGSPH does not combine with -DINDIVIDUAL_TIMESTEPS yet: "
