@@ -36,6 +36,9 @@
 #if defined(GSPH) && (defined(REDUCEVISC) || defined(AC))
 #error "GSPH has no artificial viscosity: REDUCEVISC and AC do not combine with it"
 #endif
+#if defined(GSPH_ANRS) && !defined(GSPH)
+#error "GSPH_ANRS chooses the pair Riemann solver of GSPH: it needs GSPH"
+#endif
 
 #if defined(REFRESH_SLEEPERS) && !defined(INDIVIDUAL_TIMESTEPS)
 #error "REFRESH_SLEEPERS refreshes the sleeping neighbours of individual time steps: it needs INDIVIDUAL_TIMESTEPS"
