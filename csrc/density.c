@@ -223,15 +223,20 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
     int m = n;
     for (int k = 0; k < list->n; k++) {
         int j = list->idx[k];
-        /* every force neighbour of i is a candidate (active ones get their state anyway);
-         * several threads may mark the same j, with the same value */
-        __atomic_store_n(&t->needed[j], 1, __ATOMIC_RELAXED);
+        double r = list->r2[k];
+        if (t->active[j])
+            continue;
         /* a sleeping j's h is not written in this pass */
-        if (list->r2[k] >= h && !t->active[j] && list->r2[k] < P[j].Hsml) {
+        int gathered = r < h, reaching = r < P[j].Hsml;
+        if (!gathered && reaching) {
             if (m < cap)
                 g[m] = j;
             m++;
         }
+        /* a sleeping force neighbour (sph.h, struct tree: needed); several threads may
+         * mark the same j, with the same value */
+        if (gathered || reaching)
+            __atomic_store_n(&t->needed[j], 1, __ATOMIC_RELAXED);
     }
     t->nsleeping[i] = m - n;
     n = m;
@@ -339,15 +344,11 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
  * prediction of them.  Their acceleration and time bin stay those of their last
  * update.  Marked in t->needed by the first pass (keep_neighbours), the halo keeps
  * its marks for compute_eos. */
-static void refresh_halo(struct particle *P, int npart, const struct params *par,
-                         struct tree *t, struct ngb_work *w, int *failed, int *nomem)
+static void refresh_halo(struct particle *P, const struct params *par, struct tree *t,
+                         struct ngb_work *w, int *failed, int *nomem)
 {
-    unsigned char *halo = t->needed;
-#pragma omp for schedule(static)
-    for (int i = 0; i < npart; i++)
-        halo[i] &= !t->active[i];
     int unused = 0;
-    density_of_marked(P, par, t, halo, 0, w, failed, nomem, &unused);
+    density_of_marked(P, par, t, t->needed, 0, w, failed, nomem, &unused);
 }
 
 /* After refresh_halo: of the sleeping one-sided neighbours j of each active particle i
@@ -394,7 +395,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
             pack_density_input(&t->density[i], &P[i]);
         density_of_marked(P, par, t, active_marks(t), 1, w, &failed, &nomem, &overflow);
 #ifdef REFRESH_SLEEPERS
-        refresh_halo(P, npart, par, t, w, &failed, &nomem);
+        refresh_halo(P, par, t, w, &failed, &nomem);
         prune_sleeping_lists(t, P);
 #endif
     }
