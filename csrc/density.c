@@ -342,8 +342,7 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
  * force on an active particle is then the gradient of the thermal energy at its
  * neighbours' present densities (Springel & Hernquist 2002), not at the drift's
  * prediction of them.  Their acceleration and time bin stay those of their last
- * update.  Marked in t->needed by the first pass (keep_neighbours), the halo keeps
- * its marks for compute_eos. */
+ * update.  The halo is what the first pass marked in t->needed (keep_neighbours). */
 static void refresh_halo(struct particle *P, const struct params *par, struct tree *t,
                          struct ngb_work *w, int *failed, int *nomem)
 {
@@ -429,22 +428,6 @@ void eos_particle(struct particle *p, double gamma)
     p->Balsara = adiv / (adiv + p->CurlVel + 1e-4 * p->SoundSpeed / p->Hsml);
 }
 
-/* Whether particle i needs its equation of state now: when its density was just
- * computed, or, with individual steps, when it sleeps and an active particle reads it
- * (its density was predicted in the drift); the mark is then cleared. */
-static inline int needs_eos(const struct tree *t, int i)
-{
-#ifdef INDIVIDUAL_TIMESTEPS
-    int needed = t->active[i] || t->needed[i];
-    t->needed[i] = 0;
-    return needed;
-#else
-    (void)t;
-    (void)i;
-    return 1;
-#endif
-}
-
 /* The equation of state of the particles whose density was just computed, and of the
  * sleeping ones they read. */
 void compute_eos(struct particle *P, int npart, const struct params *par,
@@ -454,6 +437,6 @@ void compute_eos(struct particle *P, int npart, const struct params *par,
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart, gamma, t) \
     schedule(static)
     for (int i = 0; i < npart; i++)
-        if (needs_eos(t, i))
+        if (is_current(t, i))
             eos_particle(&P[i], gamma);
 }

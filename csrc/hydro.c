@@ -311,7 +311,8 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
         struct ngb_work *w = ngb_thread_work(t);
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
-            pack_hydro_input(&in[i], &P[i]);
+            if (is_current(t, i)) /* the others are not read */
+                pack_hydro_input(&in[i], &P[i]);
         if (complete_inputs(P, in, npart, t, w))
             nomem = 1;
         if (t->gather_ok) {

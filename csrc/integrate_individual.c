@@ -150,20 +150,27 @@ static void begin_interval(struct run_state *s, struct particle *P, int npart, d
         P[i].TiBegin = 0;
 }
 
-/* The first half kick of the steps that begin now; returns the next tick at which
- * a step ends. */
-static long long open_steps(const struct run_state *s, struct particle *P, int npart,
-                            const struct params *par)
+/* The first half kick of a step that begins now. */
+static inline void open_step(const struct run_state *s, struct particle *p,
+                             const struct params *par)
+{
+    if (p->TiBegin == s->TiCurrent)
+        kick_particle(p, par, 0.5 * bin_time(s, p->TimeBin));
+}
+
+/* The steps that begin with an output interval (every particle's); the next tick at
+ * which a step ends.  Within the interval close_steps opens the steps it begins. */
+static void open_steps(struct run_state *s, struct particle *P, int npart,
+                       const struct params *par)
 {
     long long next = TIMEBASE;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
     reduction(min : next) schedule(static)
     for (int i = 0; i < npart; i++) {
-        if (P[i].TiBegin == s->TiCurrent)
-            kick_particle(&P[i], par, 0.5 * bin_time(s, P[i].TimeBin));
+        open_step(s, &P[i], par);
         next = MIN(next, P[i].TiBegin + bin_ticks(P[i].TimeBin));
     }
-    return next;
+    s->TiNext = next;
 }
 
 /* Every particle drifted to tick `next`, so that an active particle sees each
@@ -171,15 +178,17 @@ static long long open_steps(const struct run_state *s, struct particle *P, int n
  * many).  A particle that sleeps through `next` predicts its density too,
  * rho ~ exp(-div v t) (GADGET-2's predict.c), and, if an active particle reads it,
  * its pressure and sound speed from that after the density pass (compute_eos); its
- * wake_bin, like everyone's, starts again from 0. */
+ * wake_bin and its mark as a neighbour of an active one (sph.h: is_current), like
+ * everyone's, start again from 0. */
 static int drift_to(struct run_state *s, struct particle *P, int npart,
                     const struct params *par, long long next)
 {
     double dt = tick_time(s, (double)(next - s->TiCurrent));
     unsigned char *active = s->tree.active;
+    unsigned char *needed = s->tree.needed;
     int *wake_bin = s->tree.wake_bin, n = 0;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, next, dt, active, wake_bin) reduction(+ : n) \
+    shared(s, P, npart, par, next, dt, active, wake_bin, needed) reduction(+ : n) \
     schedule(static)
     for (int i = 0; i < npart; i++) {
         struct particle *p = &P[i];
@@ -187,6 +196,7 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
         double tau = tick_time(s, (double)(next - p->TiBegin) - 0.5 * (double)step);
         drift_particle(p, par, dt, tau);
         wake_bin[i] = 0;
+        needed[i] = 0;
         active[i] = p->TiBegin + step == next;
         n += active[i];
         if (!active[i])
@@ -219,18 +229,20 @@ static int update_tree(struct run_state *s, struct particle *P, int npart)
  * the limiter asks for.  (Giving the woken particles density and force now instead,
  * and the second half kick with them, was tried: in the Sedov blast at 32^3 it took
  * 50% more updates, the wake-ups cascading, for the same energy error, 1.4e-3.)
- * In the same pass: the spread of the bins, and the health of every particle;
- * returns 0, or -1 when the run must stop. */
+ * In the same pass: the spread of the bins, the health of every particle, and,
+ * unless an output interval ends now, the first half kick of the steps that begin
+ * (open_step) and the next tick at which a step ends; returns 0, or -1 when the run
+ * must stop. */
 static int close_steps(struct run_state *s, struct particle *P, int npart,
                        const struct params *par)
 {
     const unsigned char *active = s->tree.active;
     const int *wake_bin = s->tree.wake_bin;
-    long long lo = TIMEBIN_MAX + 1, hi = 0, woken = 0;
-    int collapse = npart, sick = npart;
+    long long lo = TIMEBIN_MAX + 1, hi = 0, woken = 0, next = TIMEBASE;
+    int collapse = npart, sick = npart, opening = s->TiCurrent < TIMEBASE;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, active, wake_bin) reduction(+ : woken) \
-    reduction(min : lo, collapse, sick) reduction(max : hi) schedule(static)
+    shared(s, P, npart, par, active, wake_bin, opening) reduction(+ : woken) \
+    reduction(min : lo, collapse, sick, next) reduction(max : hi) schedule(static)
     for (int i = 0; i < npart; i++) {
         struct particle *p = &P[i];
         if (active[i]) {
@@ -250,8 +262,12 @@ static int close_steps(struct run_state *s, struct particle *P, int npart,
             collapse = i;
         if (!healthy(p) && i < sick)
             sick = i;
+        if (opening)
+            open_step(s, p, par);
+        next = MIN(next, p->TiBegin + bin_ticks(p->TimeBin));
     }
     s->Woken += woken;
+    s->TiNext = next;
     /* a NaN or a negative entropy also collapses the step: name the cause first */
     return report_unhealthy(s, P, npart, sick) ||
            note_bins(s, P, npart, par, lo, hi, collapse);
@@ -262,10 +278,12 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
                const struct params *par, double t_end, double max_seconds)
 {
     double start = wall_seconds();
-    if (s->TiCurrent == TIMEBASE)
+    if (s->TiCurrent == TIMEBASE) {
         begin_interval(s, P, npart, t_end);
+        open_steps(s, P, npart, par);
+    }
     while (s->TiCurrent < TIMEBASE) {
-        long long next = open_steps(s, P, npart, par);
+        long long next = s->TiNext;
         s->NActive = drift_to(s, P, npart, par, next);
         s->TiCurrent = next;
         s->Time = next == TIMEBASE ? t_end : s->SegmentStart + tick_time(s, (double)next);

@@ -307,7 +307,7 @@ struct tree {
      * h does not change in the pass. */
     int *active_list, nactive;
     /* the sleeping particles an active one reads in this step, marked by the density
-     * pass: compute_eos brings their pressure and sound speed to the present (density.c) */
+     * pass (is_current below), cleared by the drift to the next tick */
     unsigned char *needed;
     int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
     int *nsleeping;
@@ -373,6 +373,22 @@ static inline const unsigned char *active_marks(const struct tree *t)
 static inline int is_marked(const unsigned char *marks, int i)
 {
     return !marks || marks[i];
+}
+
+/* Whether particle i takes part in the present step, updated or read by an updated
+ * one: every particle with the global step; with individual steps the active ones and
+ * their sleeping force neighbours, marked by the density pass (struct tree: needed).
+ * Only these are brought to the present: equation of state, h in the tree, packed
+ * force input. */
+static inline int is_current(const struct tree *t, int i)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return t->active[i] || t->needed[i];
+#else
+    (void)t;
+    (void)i;
+    return 1;
+#endif
 }
 
 /* Whether any particle of a group is marked. */
@@ -465,6 +481,7 @@ struct run_state {
     double SegmentStart, SegmentLength; /* the output interval: ticks 0 .. TIMEBASE */
     double Tick;                        /* SegmentLength / TIMEBASE */
     long long TiCurrent;
+    long long TiNext;             /* the next tick at which a step ends */
     long long UpdatesSinceBuild;  /* since the tree was last built */
     int NActive;                  /* particles updated in the last step */
     long long Woken;              /* particles the limiter woke, since the start */

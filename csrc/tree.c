@@ -156,8 +156,7 @@ static void set_box(struct node *nd, const double lo[DIM], const double hi[DIM])
     }
 }
 
-/* Bounding box and hmax of a node's particles (indices through `order`, or, with
- * order NULL, the particles in tree order). */
+/* Bounding box and hmax of a node's particles, their indices through `order`. */
 static void node_bounds(struct node *nd, const struct particle *P, const int *order)
 {
     double lo[DIM], hi[DIM];
@@ -167,7 +166,7 @@ static void node_bounds(struct node *nd, const struct particle *P, const int *or
     }
     nd->hmax = 0.0;
     for (int k = nd->start; k < nd->start + nd->count; k++) {
-        const struct particle *p = &P[order ? order[k] : k];
+        const struct particle *p = &P[order[k]];
         for (int d = 0; d < DIM; d++) {
             lo[d] = MIN(lo[d], p->Pos[d]);
             hi[d] = MAX(hi[d], p->Pos[d]);
@@ -175,6 +174,33 @@ static void node_bounds(struct node *nd, const struct particle *P, const int *or
         nd->hmax = MAX(nd->hmax, p->Hsml);
     }
     set_box(nd, lo, hi);
+}
+
+/* Largest h of a leaf's particles, from the arrays in tree order (t->xh), which are
+ * a few cache lines per leaf where the particles are many. */
+static double leaf_hmax(const struct tree *t, const struct node *leaf)
+{
+    double hmax = 0.0;
+    for (int i = leaf->start; i < leaf->start + leaf->count; i++)
+        hmax = MAX(hmax, XH(t, DIM, i));
+    return hmax;
+}
+
+/* Bounding box and hmax of a leaf, from t->xh: the values node_bounds reads from the
+ * particles. */
+static void leaf_bounds(const struct tree *t, struct node *leaf)
+{
+    double lo[DIM], hi[DIM];
+    for (int d = 0; d < DIM; d++) {
+        lo[d] = INFINITY;
+        hi[d] = -INFINITY;
+        for (int i = leaf->start; i < leaf->start + leaf->count; i++) {
+            lo[d] = MIN(lo[d], XH(t, d, i));
+            hi[d] = MAX(hi[d], XH(t, d, i));
+        }
+    }
+    leaf->hmax = leaf_hmax(t, leaf);
+    set_box(leaf, lo, hi);
 }
 
 static int octant(const double pos[DIM], const double centre[DIM])
@@ -437,7 +463,7 @@ void tree_refit(struct tree *t, const struct particle *P)
 #pragma omp for schedule(static)
         for (int k = 0; k < nnodes; k++)
             if (nodes[k].leaf)
-                node_bounds(&nodes[k], P, NULL);
+                leaf_bounds(t, &nodes[k]);
     }
     for (int k = nnodes - 1; k >= 0; k--)
         if (!nodes[k].leaf)
@@ -477,9 +503,9 @@ void marked_bounds(const struct tree *t, const unsigned char *marks, const struc
     *hmax = box.hmax;
 }
 
-/* Refresh h and hmax after the smoothing lengths changed: the leaves from their
- * particles in parallel, then the other nodes from their children, children before
- * parents (backwards in preorder). */
+/* Refresh h and hmax after the smoothing lengths changed (of the particles whose
+ * density was computed, sph.h: is_current): the leaves in parallel, then the other
+ * nodes from their children, children before parents (backwards in preorder). */
 void tree_update_hmax(struct tree *t, const struct particle *P)
 {
     struct node *nodes = t->nodes;
@@ -488,16 +514,12 @@ void tree_update_hmax(struct tree *t, const struct particle *P)
     {
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
-            XH(t, DIM, i) = P[i].Hsml;
+            if (is_current(t, i))
+                XH(t, DIM, i) = P[i].Hsml;
 #pragma omp for schedule(static)
-        for (int k = 0; k < nnodes; k++) {
-            if (!nodes[k].leaf)
-                continue;
-            double hmax = 0.0;
-            for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++)
-                hmax = MAX(hmax, P[i].Hsml);
-            nodes[k].hmax = hmax;
-        }
+        for (int k = 0; k < nnodes; k++)
+            if (nodes[k].leaf)
+                nodes[k].hmax = leaf_hmax(t, &nodes[k]);
     }
     for (int k = nnodes - 1; k >= 0; k--) {
         if (nodes[k].leaf)
