@@ -1,7 +1,7 @@
 """Individual time steps against the global step.
 
     python benchmarks/timesteps.py [--part sedov scaling tube kh big] [--repeats 3]
-                                   [--big-repeats 1] [--big-threads 1]
+                                   [--big-repeats 1] [--big-threads 1] [--big-sets ...]
                                    [--sets plain REDUCEVISC ...]
                                    [--sedov-ngrid 32 64] [--scaling-ngrid 16 24 ...]
 
@@ -139,7 +139,7 @@ def part_kh(args):
 
 def part_big(args):
     return [run("big", "sedov", options, 128, args.big_repeats, threads=args.big_threads)
-            for options in ("plain IT", REFRESHED)]
+            for options in args.big_sets]
 
 
 PARTS = {"sedov": part_sedov, "scaling": part_scaling, "tube": part_tube, "kh": part_kh,
@@ -189,6 +189,8 @@ def main(argv=None):
     parser.add_argument("--big-repeats", type=int, default=1)
     parser.add_argument("--big-threads", type=int, default=1,
                         help="threads of the 128^3 run (the other parts run on 1)")
+    parser.add_argument("--big-sets", nargs="+", choices=["plain IT", REFRESHED],
+                        default=["plain IT", REFRESHED], help="the option sets of the big part")
     parser.add_argument("--sets", nargs="+", choices=[p[0] for p in PAIRS],
                         default=[p[0] for p in PAIRS],
                         help="the option sets of the sedov part (each with and without IT)")

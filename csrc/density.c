@@ -6,8 +6,11 @@
  * = 0, and g grows monotonically with h, so a Newton iteration kept inside a
  * bisection bracket always converges.  The neighbours are gathered once within a
  * margin around the current h and reused for every iteration that stays inside it;
- * each iteration takes all the density's sums, so the one that converges has given
- * rho, the grad-h factor, div v and curl v as well.
+ * with the global step each iteration takes all the density's sums, so the one that
+ * converges has given rho, the grad-h factor, div v and curl v as well (newton_sums).
+ * With individual steps the pass also keeps the active particles' neighbour lists
+ * for the force pass and marks their sleeping neighbours (keep_neighbours), and with
+ * REFRESH_SLEEPERS a second pass gives those their density too (refresh_halo).
  */
 #include <float.h>
 #include <math.h>
