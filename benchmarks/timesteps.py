@@ -58,6 +58,11 @@ REFRESHED = "plain IT+REFRESH"
 BIG_NGRID = 64  # from here on one repeat (--big-repeats)
 
 
+def individual(options):
+    """Whether an option set has individual time steps ("plain IT", "plain IT+REFRESH")."""
+    return " IT" in options
+
+
 def run(part, scene, options, ngrid, repeats, name=None, changes=None, threads=1):
     """One row: the run `repeats` times on `threads` threads, medians, and its errors;
     `name` another parameter file of the scene than the benchmark's, `changes` to it."""
@@ -108,7 +113,7 @@ def part_sedov(args):
     for ngrid in args.sedov_ngrid:
         for pair in (p for p in PAIRS if p[0] in args.sets):
             for options in pair + ((REFRESHED,) if pair == PAIRS[0] else ()):
-                big = ngrid >= BIG_NGRID and not options.endswith(" IT")
+                big = ngrid >= BIG_NGRID and not individual(options)
                 rows.append(run("sedov", "sedov", options, ngrid,
                                 args.big_repeats if big else args.repeats))
     return rows
@@ -120,7 +125,7 @@ def part_scaling(args):
         for options in SCALING_SETS:
             if ngrid > SCALING_MAX.get(options, ngrid):
                 continue
-            big = ngrid > BIG_NGRID or (ngrid == BIG_NGRID and not options.endswith(" IT"))
+            big = ngrid > BIG_NGRID or (ngrid == BIG_NGRID and not individual(options))
             rows.append(run("scaling", "sedov", options, ngrid,
                             args.big_repeats if big else args.repeats))
     return rows
@@ -168,7 +173,7 @@ def chart_scaling(rows):
             if not pts:
                 continue
             n, y = np.array(pts).T
-            mode = "individual steps" if options.endswith(" IT") else "global step"
+            mode = "individual steps" if individual(options) else "global step"
             scheme = "GSPH" if options.startswith("GSPH") else "SPH"
             ax.loglog(n, y, "o-" if scheme == "SPH" else "s--", color=f"C{k}",
                       label=f"{scheme}, {mode}: slope {slope(rows, options, key):.2f}")

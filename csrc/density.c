@@ -291,12 +291,14 @@ static void count_neighbours(struct particle *p, const struct ngb_list *list)
 
 /* Density of the marked particles (sph.h: active_marks) of every group, whose
  * candidates are collected once per group; their lists are kept for the force pass
- * (`keep`), or their neighbours only counted.  A worksharing loop of the density's
- * parallel region: *failed, *nomem and *overflow are the thread's. */
+ * (with `overflow`, set when a list does not fit), or, with overflow NULL, their
+ * neighbours only counted.  A worksharing loop of the density's parallel region:
+ * *failed, *nomem and *overflow are the thread's. */
 static void density_of_marked(struct particle *P, const struct params *par, struct tree *t,
-                              const unsigned char *marks, int keep, struct ngb_work *w,
+                              const unsigned char *marks, struct ngb_work *w,
                               int *failed, int *nomem, int *overflow)
 {
+    int keep = overflow != NULL;
     /* static: contiguous groups, mostly the particles this thread packed (hydro.c) */
 #pragma omp for schedule(static)
     for (int g = 0; g < t->ngroups; g++) {
@@ -349,8 +351,7 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
 static void refresh_halo(struct particle *P, const struct params *par, struct tree *t,
                          struct ngb_work *w, int *failed, int *nomem)
 {
-    int unused = 0;
-    density_of_marked(P, par, t, t->needed, 0, w, failed, nomem, &unused);
+    density_of_marked(P, par, t, t->needed, w, failed, nomem, NULL);
 }
 
 /* After refresh_halo: of the sleeping one-sided neighbours j of each active particle i
@@ -395,7 +396,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
             pack_density_input(&t->density[i], &P[i]);
-        density_of_marked(P, par, t, active_marks(t), 1, w, &failed, &nomem, &overflow);
+        density_of_marked(P, par, t, active_marks(t), w, &failed, &nomem, &overflow);
 #ifdef REFRESH_SLEEPERS
         refresh_halo(P, par, t, w, &failed, &nomem);
         prune_sleeping_lists(t, P);

@@ -307,10 +307,9 @@ static void gradients_of(struct hydro_input *in, int i, const int *idx, int n)
  * steps, sph.h) once all are packed: from the gather lists of the density pass, or,
  * where a list overflowed, from the tree.  Runs inside the force pass's parallel
  * region, w the thread's buffers; returns -1 when out of memory. */
-static int complete_inputs(struct particle *P, struct hydro_input *in, int npart,
-                           const struct tree *t, struct ngb_work *w)
+static int complete_inputs(struct particle *P, struct hydro_input *in, const struct tree *t,
+                           struct ngb_work *w)
 {
-    (void)npart;
     int nomem = 0;
 #pragma omp for schedule(static)
     for (int k = 0; k < force_rows(t); k++) {

@@ -243,10 +243,10 @@ static void finish_rates(struct particle *p, const struct pair_sums *s, const st
 }
 
 /* Standard SPH's pairs read nothing that needs the neighbours' packed inputs. */
-static inline int complete_inputs(struct particle *P, struct hydro_input *in, int npart,
+static inline int complete_inputs(struct particle *P, struct hydro_input *in,
                                   const struct tree *t, struct ngb_work *w)
 {
-    (void)P, (void)in, (void)npart, (void)t, (void)w;
+    (void)P, (void)in, (void)t, (void)w;
     return 0;
 }
 #endif /* GSPH */
@@ -313,7 +313,7 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
         for (int i = 0; i < npart; i++)
             if (is_current(t, i)) /* the others are not read */
                 pack_hydro_input(&in[i], &P[i]);
-        if (complete_inputs(P, in, npart, t, w))
+        if (complete_inputs(P, in, t, w))
             nomem = 1;
         if (t->gather_ok) {
             /* static, as the packing: each thread takes the half of the particles (in

@@ -60,22 +60,30 @@ static inline void raise_bin(int *bin, int least)
  * its own criterion and the first condition).  A sleeping neighbour whose wake_bin so
  * rises above its bin is woken at the end of this step (integrate_individual.c,
  * Durier & Dalla Vecchia 2012). */
+/* The shortest bin (largest number) among the n particles idx[], at least `most`. */
+static long long shortest_bin(const struct tree *t, const int *idx, int n, long long most)
+{
+    for (int k = 0; k < n; k++)
+        most = MAX(most, t->hydro[idx[k]].TimeBin);
+    return most;
+}
+
+static void raise_bins(const struct tree *t, const int *idx, int n, int least)
+{
+    for (int k = 0; k < n; k++)
+        raise_bin(&t->wake_bin[idx[k]], least);
+}
+
 void limit_neighbours(const struct tree *t, const struct particle *P, int i,
                       const int *ngb, int n, const int *more, int m,
                       const struct params *par)
 {
-    long long most = 0;
-    for (int k = 0; k < n; k++)
-        most = MAX(most, t->hydro[ngb[k]].TimeBin);
-    for (int k = 0; k < m; k++)
-        most = MAX(most, t->hydro[more[k]].TimeBin);
+    long long most = shortest_bin(t, more, m, shortest_bin(t, ngb, n, 0));
     int next = (int)MAX(timestep_bin(particle_timestep(&P[i], par), par),
                         most - TIMEBIN_LIMIT);
     raise_bin(&t->wake_bin[i], next);
-    for (int k = 0; k < n; k++)
-        raise_bin(&t->wake_bin[ngb[k]], next - TIMEBIN_LIMIT);
-    for (int k = 0; k < m; k++)
-        raise_bin(&t->wake_bin[more[k]], next - TIMEBIN_LIMIT);
+    raise_bins(t, ngb, n, next - TIMEBIN_LIMIT);
+    raise_bins(t, more, m, next - TIMEBIN_LIMIT);
 }
 #else
 double global_timestep(const struct particle *P, int npart, const struct params *par)

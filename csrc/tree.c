@@ -186,21 +186,28 @@ static double leaf_hmax(const struct tree *t, const struct node *leaf)
     return hmax;
 }
 
-/* Bounding box and hmax of a leaf, from t->xh: the values node_bounds reads from the
+/* Bounding box and hmax, into *box, of the particles of `nd` that are marked (all of
+ * them when marks is NULL), from t->xh: the values node_bounds reads from the
  * particles. */
-static void leaf_bounds(const struct tree *t, struct node *leaf)
+static void xh_bounds(const struct tree *t, const unsigned char *marks, const struct node *nd,
+                      struct node *box)
 {
-    double lo[DIM], hi[DIM];
+    double lo[DIM], hi[DIM], hmax = 0.0;
     for (int d = 0; d < DIM; d++) {
         lo[d] = INFINITY;
         hi[d] = -INFINITY;
-        for (int i = leaf->start; i < leaf->start + leaf->count; i++) {
+    }
+    for (int i = nd->start; i < nd->start + nd->count; i++) {
+        if (!is_marked(marks, i))
+            continue;
+        for (int d = 0; d < DIM; d++) {
             lo[d] = MIN(lo[d], XH(t, d, i));
             hi[d] = MAX(hi[d], XH(t, d, i));
         }
+        hmax = MAX(hmax, XH(t, DIM, i));
     }
-    leaf->hmax = leaf_hmax(t, leaf);
-    set_box(leaf, lo, hi);
+    box->hmax = hmax;
+    set_box(box, lo, hi);
 }
 
 static int octant(const double pos[DIM], const double centre[DIM])
@@ -463,7 +470,7 @@ void tree_refit(struct tree *t, const struct particle *P)
 #pragma omp for schedule(static)
         for (int k = 0; k < nnodes; k++)
             if (nodes[k].leaf)
-                leaf_bounds(t, &nodes[k]);
+                xh_bounds(t, NULL, &nodes[k], &nodes[k]);
     }
     for (int k = nnodes - 1; k >= 0; k--)
         if (!nodes[k].leaf)
@@ -478,24 +485,8 @@ void marked_bounds(const struct tree *t, const unsigned char *marks, const struc
                    double centre[DIM], double half[DIM], double *hmax)
 {
     struct node box = *group;
-    if (marks) {
-        double lo[DIM], hi[DIM];
-        for (int d = 0; d < DIM; d++) {
-            lo[d] = INFINITY;
-            hi[d] = -INFINITY;
-        }
-        box.hmax = 0.0;
-        for (int i = group->start; i < group->start + group->count; i++) {
-            if (!marks[i])
-                continue;
-            for (int d = 0; d < DIM; d++) {
-                lo[d] = MIN(lo[d], XH(t, d, i));
-                hi[d] = MAX(hi[d], XH(t, d, i));
-            }
-            box.hmax = MAX(box.hmax, XH(t, DIM, i));
-        }
-        set_box(&box, lo, hi);
-    }
+    if (marks)
+        xh_bounds(t, marks, group, &box);
     for (int d = 0; d < DIM; d++) {
         centre[d] = box.centre[d];
         half[d] = box.half[d];
