@@ -32,6 +32,9 @@ const char *build_options(void)
 #ifdef WENDLAND_C4
         " WENDLAND_C4"
 #endif
+#ifdef WENDLAND_C6
+        " WENDLAND_C6"
+#endif
 #ifdef INDIVIDUAL_TIMESTEPS
         " INDIVIDUAL_TIMESTEPS"
 #endif

@@ -10,6 +10,11 @@
  * pairing instability however many neighbours it is given:
  *   w(u) = (1-u)^5 (1 + 5u + 8u^2)            (D = 1, sigma = 3/2),
  *   w(u) = (1-u)^6 (1 + 6u + 35/3 u^2)        (D = 2, 3; sigma = 9/pi, 495/(32 pi)).
+ *
+ * -DWENDLAND_C6: the Wendland C6 function (Dehnen & Aly 2012, table 1), smoother
+ * still, for the larger neighbour numbers at which a high-order kernel pays:
+ *   w(u) = (1-u)^7 (1 + 7u + 19u^2 + 21u^3)   (D = 1, sigma = 55/32),
+ *   w(u) = (1-u)^8 (1 + 8u + 25u^2 + 32u^3)   (D = 2, 3; sigma = 78/(7 pi), 1365/(64 pi)).
  */
 #ifndef KERNEL_H
 #define KERNEL_H
@@ -30,7 +35,19 @@
 #define VOLUME_FACTOR (4.0 * M_PI / 3.0)
 #endif
 
-#ifdef WENDLAND_C4
+#if defined(WENDLAND_C4) && defined(WENDLAND_C6)
+#error "-DWENDLAND_C4 and -DWENDLAND_C6 are two kernels: keep one OPT line"
+#endif
+
+#ifdef WENDLAND_C6
+#if DIM == 1
+#define KERNEL_NORM (55.0 / 32.0)
+#elif DIM == 2
+#define KERNEL_NORM (78.0 / (7.0 * M_PI))
+#else
+#define KERNEL_NORM (1365.0 / (64.0 * M_PI))
+#endif
+#elif defined(WENDLAND_C4)
 #if DIM == 1
 #define KERNEL_NORM 1.5
 #elif DIM == 2
@@ -68,7 +85,30 @@ static inline double positive_part(double x)
     return 0.5 * (x + fabs(x));
 }
 
-#ifdef WENDLAND_C4
+#ifdef WENDLAND_C6
+/* Dimensionless shape w(u) of the Wendland C6 function, with a = (1-u)_+. */
+static inline double kernel_shape(double u)
+{
+    double a = positive_part(1.0 - u), a2 = a * a, a4 = a2 * a2, a7 = a4 * a2 * a;
+#if DIM == 1
+    return a7 * (1.0 + u * (7.0 + u * (19.0 + 21.0 * u)));
+#else
+    return a7 * a * (1.0 + u * (8.0 + u * (25.0 + 32.0 * u)));
+#endif
+}
+
+/* Derivative dw/du: -6 u (3 + 18u + 35u^2) a^6 (D = 1), -22 u (1 + 7u + 16u^2) a^7
+ * (D = 2, 3). */
+static inline double kernel_shape_deriv(double u)
+{
+    double a = positive_part(1.0 - u), a2 = a * a, a6 = a2 * a2 * a2;
+#if DIM == 1
+    return -6.0 * u * (3.0 + u * (18.0 + 35.0 * u)) * a6;
+#else
+    return -22.0 * u * (1.0 + u * (7.0 + 16.0 * u)) * a6 * a;
+#endif
+}
+#elif defined(WENDLAND_C4)
 /* Dimensionless shape w(u) of the Wendland C4 function, with a = (1-u)_+. */
 static inline double kernel_shape(double u)
 {
@@ -105,7 +145,7 @@ static inline double kernel_shape_deriv(double u)
     double a = positive_part(1.0 - u), b = positive_part(0.5 - u);
     return 24.0 * b * b - 6.0 * a * a;
 }
-#endif /* WENDLAND_C4 */
+#endif /* the kernels */
 
 /* W(r, h) and dW/dr(r, h), exactly zero from r = h on. */
 static inline void kernel_eval(double r, double h, double *wk, double *dwk)

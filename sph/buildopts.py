@@ -7,8 +7,8 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC", "GSPH", "GSPH_ANRS", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS",
-            "REFRESH_SLEEPERS")
+SWITCHES = ("REDUCEVISC", "AC", "GSPH", "GSPH_ANRS", "WENDLAND_C4", "WENDLAND_C6",
+            "INDIVIDUAL_TIMESTEPS", "REFRESH_SLEEPERS")
 # GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
 NOT_WITH_GSPH = ("REDUCEVISC", "AC")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
@@ -17,7 +17,7 @@ SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
            "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DGSPH_ANRS (with "
-           "-DGSPH), -DWENDLAND_C4, -DINDIVIDUAL_TIMESTEPS, -DREFRESH_SLEEPERS (with "
+           "-DGSPH), -DWENDLAND_C4 or -DWENDLAND_C6, -DINDIVIDUAL_TIMESTEPS, -DREFRESH_SLEEPERS (with "
            "-DINDIVIDUAL_TIMESTEPS), -DPERIODIC=<box size>, -DOMP=<threads>")
 
 
@@ -78,6 +78,10 @@ def parse_opt(opt):
         raise OptError("OPT flag -DGSPH_ANRS chooses the pair Riemann solver of Godunov "
                        "SPH and needs -DGSPH: in the Makefile uncomment 'OPT += -DGSPH' or "
                        "comment out 'OPT += -DGSPH_ANRS'")
+    if "WENDLAND_C4" in flags and "WENDLAND_C6" in flags:
+        raise OptError("OPT flags -DWENDLAND_C4 and -DWENDLAND_C6 each choose the kernel: "
+                       "in the Makefile comment out one of 'OPT += -DWENDLAND_C4' and "
+                       "'OPT += -DWENDLAND_C6'")
     if "REFRESH_SLEEPERS" in flags and "INDIVIDUAL_TIMESTEPS" not in flags:
         # it refreshes the neighbours that sleep, which only individual steps have
         raise OptError("OPT flag -DREFRESH_SLEEPERS needs -DINDIVIDUAL_TIMESTEPS: it "

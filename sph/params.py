@@ -172,7 +172,7 @@ def read_params(path, options):
 
 # alpha_D sigma_D w(0): the particle's own share of alpha_D h^D rho = m Nngb; a smaller
 # Nngb has no solution h (the constraint is already exceeded at h -> 0); cubic spline
-# and, with -DWENDLAND_C4, Wendland C4 (csrc/kernel.h)
+# and, with -DWENDLAND_C4 or -DWENDLAND_C6, the Wendland functions (csrc/kernel.h)
 SELF_NEIGHBOURS = {"ONE_D_SHOCKTUBE": (1, 8.0 / 3.0), "TWO_D_KH": (2, 40.0 / 7.0),
                    "THREE_D_SEDOV": (3, 32.0 / 3.0)}
 # Typos beyond doubt: twenty times the usual Nngb (5, 20, 48), and an Ngrid whose
@@ -182,6 +182,8 @@ MOST_NEIGHBOURS = {1: 100, 2: 500, 3: 1000}
 MOST_NGRID = {1: 10 ** 8, 2: 32768, 3: 1024}
 SELF_NEIGHBOURS_WENDLAND_C4 = {"ONE_D_SHOCKTUBE": (1, 3.0), "TWO_D_KH": (2, 9.0),
                                "THREE_D_SEDOV": (3, 495.0 / 24.0)}
+SELF_NEIGHBOURS_WENDLAND_C6 = {"ONE_D_SHOCKTUBE": (1, 55.0 / 16.0), "TWO_D_KH": (2, 78.0 / 7.0),
+                               "THREE_D_SEDOV": (3, 1365.0 / 48.0)}
 MAX_OUTPUTS = 100000
 
 
@@ -194,7 +196,8 @@ def _check_consistency(path, values, where, options):
         raise ParamError(f"{path}, line {where['DtOutput']}: DtOutput {values['DtOutput']:g} "
                          f"asks for {outputs:.3g} snapshots between BegTime and MaxTime "
                          f"(at most {MAX_OUTPUTS}): raise DtOutput")
-    table = SELF_NEIGHBOURS_WENDLAND_C4 if "WENDLAND_C4" in options else SELF_NEIGHBOURS
+    table = (SELF_NEIGHBOURS_WENDLAND_C4 if "WENDLAND_C4" in options else
+             SELF_NEIGHBOURS_WENDLAND_C6 if "WENDLAND_C6" in options else SELF_NEIGHBOURS)
     for scene, (dim, least) in table.items():
         if scene not in options:
             continue

@@ -277,3 +277,12 @@ def test_refresh_sleepers_needs_individual_timesteps():
         parse_opt("-DTHREE_D_SEDOV -DREFRESH_SLEEPERS")
     message = str(info.value)
     assert "'OPT += -DINDIVIDUAL_TIMESTEPS'" in message and "'OPT += -DREFRESH_SLEEPERS'" in message
+
+
+def test_two_kernels_are_refused():
+    """-DWENDLAND_C4 and -DWENDLAND_C6 each choose the kernel: one build has one."""
+    assert "WENDLAND_C6" in parse_opt("-DTWO_D_KH -DWENDLAND_C6")
+    with pytest.raises(OptError) as err:
+        parse_opt("-DTWO_D_KH -DWENDLAND_C4 -DWENDLAND_C6")
+    message = str(err.value)
+    assert "'OPT += -DWENDLAND_C4'" in message and "'OPT += -DWENDLAND_C6'" in message

@@ -101,39 +101,47 @@ def test_central_value(kernel):
         assert dwk[0] == 0.0  # the kernel is flat at the centre
 
 
-# ---- -DWENDLAND_C4: the Wendland C4 function (Dehnen & Aly 2012, table 1) ----
+# ---- -DWENDLAND_C4, -DWENDLAND_C6: the Wendland functions (Dehnen & Aly 2012, table 1) ----
 
-WENDLAND_SIGMA = {1: 1.5, 2: 9.0 / np.pi, 3: 495.0 / (32.0 * np.pi)}
+WENDLAND_SIGMA = {"WENDLAND_C4": {1: 1.5, 2: 9.0 / np.pi, 3: 495.0 / (32.0 * np.pi)},
+                  "WENDLAND_C6": {1: 55.0 / 32.0, 2: 78.0 / (7.0 * np.pi),
+                                  3: 1365.0 / (64.0 * np.pi)}}
 
 
-def reference_wendland(dim, u):
+def reference_wendland(flag, dim, u):
     """Dehnen & Aly's table 1, written independently of the C code."""
     a = np.clip(1.0 - u, 0.0, None)
+    if flag == "WENDLAND_C4":
+        if dim == 1:
+            return a ** 5 * (1 + 5 * u + 8 * u ** 2)
+        return a ** 6 * (1 + 6 * u + 35.0 / 3.0 * u ** 2)
     if dim == 1:
-        return a ** 5 * (1 + 5 * u + 8 * u ** 2)
-    return a ** 6 * (1 + 6 * u + 35.0 / 3.0 * u ** 2)
+        return a ** 7 * (1 + 7 * u + 19 * u ** 2 + 21 * u ** 3)
+    return a ** 8 * (1 + 8 * u + 25 * u ** 2 + 32 * u ** 3)
 
 
-@pytest.fixture(scope="module", params=[1, 2, 3], ids=["1d", "2d", "3d"])
+@pytest.fixture(scope="module", params=[(f, d) for f in WENDLAND_SIGMA for d in (1, 2, 3)],
+                ids=lambda p: f"{p[0][-2:]}-{p[1]}d")
 def wendland(request, build):
-    opt = BUILDS[request.param].replace(" -DOMP", " -DWENDLAND_C4 -DOMP")
+    flag, dim = request.param
+    opt = BUILDS[dim].replace(" -DOMP", f" -D{flag} -DOMP")
     module = build(opt).module()
-    assert "WENDLAND_C4" in module.OPTIONS.split()
-    return request.param, module.kernel
+    assert flag in module.OPTIONS.split()
+    return flag, dim, module.kernel
 
 
 def test_wendland_formula_normalisation_and_derivative(wendland):
     """W matches the table to a few ulps of W(0); integrates to 1 (8-point
-    Gauss-Legendre is exact to degree 15: W r^2 has degree 10); dW/dr matches central
-    differences (truncation delta^2 |W'''| / 6 ~ 1e-9 of max |W'|); W(0) = sigma/h^D,
-    W'(0) = 0, and W, W' vanish exactly from u = 1 on."""
-    dim, w = wendland
-    sigma = WENDLAND_SIGMA[dim]
+    Gauss-Legendre is exact to degree 15: W r^2 has degree 10 for C4, 13 for C6); dW/dr
+    matches central differences (truncation delta^2 |W'''| / 6 ~ 1e-9 of max |W'|);
+    W(0) = sigma/h^D, W'(0) = 0, and W, W' vanish exactly from u = 1 on."""
+    flag, dim, w = wendland
+    sigma = WENDLAND_SIGMA[flag][dim]
     nodes, weights = np.polynomial.legendre.leggauss(8)
     for h in H_VALUES:
         u = np.linspace(0.0, 1.2, 1201)
         wk, _ = w(u * h, h)
-        assert np.max(np.abs(wk - sigma / h ** dim * reference_wendland(dim, u))) \
+        assert np.max(np.abs(wk - sigma / h ** dim * reference_wendland(flag, dim, u))) \
             <= 1e-14 * sigma / h ** dim
         r = np.ascontiguousarray(0.5 * h * (nodes + 1.0))
         total = 0.5 * h * np.sum(weights * w(r, h)[0] * measure(dim, r))
