@@ -6,6 +6,7 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DTWO_D_KH
 #OPT += -DTHREE_D_SEDOV
 #OPT += -DREDUCEVISC
+#OPT += -DCULLEN_DEHNEN    # beyond the slides: Cullen & Dehnen (2010)'s viscosity switch (docs/methods.md); not with REDUCEVISC, GSPH
 #OPT += -DAC
 #OPT += -DGSPH            # beyond the slides: Godunov SPH (README); not with REDUCEVISC, AC
 #OPT += -DGSPH_ANRS       # beyond the slides: GSPH with Toro's non-iterative pair solver (README); needs GSPH

@@ -20,6 +20,9 @@ const char *build_options(void)
 #ifdef REDUCEVISC
         " REDUCEVISC"
 #endif
+#ifdef CULLEN_DEHNEN
+        " CULLEN_DEHNEN"
+#endif
 #ifdef AC
         " AC"
 #endif
@@ -80,7 +83,7 @@ int set_param(struct params *par, const char *name, double value)
 #endif
     PARAM(CourantFac)
     PARAM(Nngb)
-#ifdef REDUCEVISC
+#ifdef VARIABLE_ALPHA
     PARAM(MinAlpha)
     PARAM(ViscDecayLength)
 #endif
@@ -113,6 +116,10 @@ static const struct field fields[] = {
     FIELD(Balsara, 1),      FIELD(MaxSignalVel, 1), FIELD(NumNgb, 1),
 #ifdef REDUCEVISC
     FIELD(Alpha, 1),        FIELD(AlphaPred, 1),    FIELD(DtAlpha, 1),
+#endif
+#ifdef CULLEN_DEHNEN
+    FIELD(Alpha, 1),        FIELD(VelGrad, DIM * DIM), FIELD(DivVelLast, 1),
+    FIELD(TimeLast, 1),
 #endif
 #ifdef INDIVIDUAL_TIMESTEPS
     INTEGER_FIELD(TimeBin), INTEGER_FIELD(TiBegin),

@@ -11,6 +11,8 @@
  * With individual steps the pass also keeps the active particles' neighbour lists
  * for the force pass and marks their sleeping neighbours (keep_neighbours), and with
  * REFRESH_SLEEPERS a second pass gives those their density too (refresh_halo).
+ * CULLEN_DEHNEN adds, at the solved h only, the linear-exact velocity gradient
+ * (velocity_gradient).
  */
 #include <float.h>
 #include <math.h>
@@ -202,6 +204,73 @@ static void set_density(struct particle *pi, const struct neighbour_sums *s)
     pi->CurlVel = dnorm * s->curl / rho;
 }
 
+#ifdef CULLEN_DEHNEN
+/* The inverse of a symmetric DIM x DIM matrix a (row-major) into c; 0 if singular. */
+static int invert_symmetric(const double a[DIM * DIM], double c[DIM * DIM])
+{
+#if DIM == 1
+    if (a[0] == 0.0)
+        return 0;
+    c[0] = 1.0 / a[0];
+#elif DIM == 2
+    double det = a[0] * a[3] - a[1] * a[2];
+    if (det == 0.0)
+        return 0;
+    c[0] = a[3] / det, c[1] = -a[1] / det, c[2] = -a[2] / det, c[3] = a[0] / det;
+#else
+    double c00 = a[4] * a[8] - a[5] * a[7], c01 = a[5] * a[6] - a[3] * a[8],
+           c02 = a[3] * a[7] - a[4] * a[6];
+    double det = a[0] * c00 + a[1] * c01 + a[2] * c02;
+    if (det == 0.0)
+        return 0;
+    c[0] = c00 / det, c[3] = c01 / det, c[6] = c02 / det;
+    c[1] = (a[2] * a[7] - a[1] * a[8]) / det;
+    c[4] = (a[0] * a[8] - a[2] * a[6]) / det;
+    c[7] = (a[1] * a[6] - a[0] * a[7]) / det;
+    c[2] = (a[1] * a[5] - a[2] * a[4]) / det;
+    c[5] = (a[2] * a[3] - a[0] * a[5]) / det;
+    c[8] = (a[0] * a[4] - a[1] * a[3]) / det;
+#endif
+    return 1;
+}
+
+/* The linear-exact velocity gradient of particle i at its h (Cullen & Dehnen 2010,
+ * eq. 18; Price 2012, sec. 4.2): with the moment matrix
+ *   tau_i = sum_j m_j (x_j - x_i)(x_j - x_i)^T W(r_ij, h_i) / rho_i,
+ *   dv_a/dx_b = [ sum_j (m_j / rho_i) (v_j - v_i)_a (x_j - x_i)^T W(r_ij, h_i) tau_i^-1 ]_b,
+ * exact for a linear velocity field.  rho_i and the kernel's sigma/h^D cancel between
+ * the two sums, so both take m_j w(u) alone.  grad[a * DIM + b] = dv_a/dx_b; zero when
+ * tau is singular (no neighbours around i). */
+static void velocity_gradient(const struct density_input *in, int i,
+                              const struct ngb_list *list, const double *r, double h,
+                              double grad[DIM * DIM])
+{
+    const struct density_input *pi = &in[i];
+    double tau[DIM * DIM] = {0.0}, dvdx[DIM * DIM] = {0.0}, c[DIM * DIM] = {0.0}, hinv = 1.0 / h;
+    for (int k = 0; k < list->n; k++) {
+        const struct density_input *pj = &in[list->idx[k]];
+        double mw = pj->Mass * kernel_shape(r[k] * hinv), dx[DIM], dv[DIM];
+        for (int d = 0; d < DIM; d++) {
+            dx[d] = nearest_image(pj->Pos[d] - pi->Pos[d]);
+            dv[d] = pj->VelPred[d] - pi->VelPred[d];
+        }
+        for (int a = 0; a < DIM; a++)
+            for (int b = 0; b < DIM; b++) {
+                tau[a * DIM + b] += mw * dx[a] * dx[b];
+                dvdx[a * DIM + b] += mw * dv[a] * dx[b];
+            }
+    }
+    int regular = invert_symmetric(tau, c);
+    for (int a = 0; a < DIM; a++)
+        for (int b = 0; b < DIM; b++) {
+            double sum = 0.0;
+            for (int e = 0; e < DIM; e++)
+                sum += dvdx[a * DIM + e] * c[e * DIM + b];
+            grad[a * DIM + b] = regular ? sum : 0.0;
+        }
+}
+#endif
+
 /* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
  * count its neighbours, i itself included (the list's r2 holds distances r here, see
  * neighbour_distances); with individual steps the sleeping j with h_i <= r_ij < h_j
@@ -333,6 +402,9 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
             if (status == -1 && i < *failed)
                 *failed = i;
             set_density(&P[i], &sums);
+#ifdef CULLEN_DEHNEN
+            velocity_gradient(t->density, i, &w->list, w->list.r2, P[i].Hsml, P[i].VelGrad);
+#endif
             if (keep)
                 *overflow |= keep_neighbours(t, P, i, &w->list);
             else

@@ -5,7 +5,8 @@
  *                          + f_j P_j/rho_j^2 grad_i W(r_ij, h_j) + Pi_ij grad_i Wbar_ij ]
  * Viscosity (Monaghan 1997) for w_ij = v_ij . rhat_ij < 0:
  *   Pi_ij = -alpha_ij v_sig w_ij / rhobar_ij,  v_sig = (c_i + c_j - 3 w_ij)/2,
- * times the Balsara (1995) switch (F_i + F_j)/2.
+ * times the Balsara (1995) switch (F_i + F_j)/2 -- not with CULLEN_DEHNEN, whose alpha
+ * has its own shear limiter (cullen_dehnen_alpha).
  * Entropy:  dA_i/dt = (gamma-1)/(2 rho_i^(gamma-1)) sum_j m_j Pi_ij v_ij . grad_i Wbar_ij
  * plus, with AC, Price (2008) conduction  du_i/dt = sum_j m_j/rhobar_ij alpha_c v_sig^u
  * (u_i - u_j) rhat_ij . grad_i Wbar_ij,  v_sig^u = sqrt(|P_i - P_j| / rhobar_ij).
@@ -89,7 +90,7 @@ struct neighbour_block {
     struct block_geometry geo;
     double Hinv[LANES], DwNorm[LANES], PresTerm[LANES];
     double Density[LANES], SoundSpeed[LANES], Balsara[LANES];
-#ifdef REDUCEVISC
+#ifdef VARIABLE_ALPHA
     double AlphaPred[LANES];
 #endif
 #ifdef AC
@@ -120,7 +121,7 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
         b->Density[l] = pj->Density;
         b->SoundSpeed[l] = pj->SoundSpeed;
         b->Balsara[l] = pj->Balsara;
-#ifdef REDUCEVISC
+#ifdef VARIABLE_ALPHA
         b->AlphaPred[l] = pj->AlphaPred;
 #endif
 #ifdef AC
@@ -154,13 +155,17 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
         s->vsig_max[l] = MAX(s->vsig_max[l], vsig);
 
         double rhobar_inv = 2.0 / (pi->Density + b->Density[l]);
-        double balsara = 0.5 * (pi->Balsara + b->Balsara[l]);
-#ifdef REDUCEVISC
+#ifdef VARIABLE_ALPHA
         double alpha = 0.5 * (pi->AlphaPred + b->AlphaPred[l]);
 #else
         double alpha = par->ArtBulkViscConst;
 #endif
+#ifdef CULLEN_DEHNEN
+        double visc = alpha * 0.5 * vsig * approach * rhobar_inv;
+#else
+        double balsara = 0.5 * (pi->Balsara + b->Balsara[l]);
         double visc = alpha * 0.5 * vsig * approach * rhobar_inv * balsara;
+#endif
 
         double fac = b->geo.Mass[l] * (pi->PresTerm * dwi + b->PresTerm[l] * dwj + visc * dwbar) * rinv;
         for (int d = 0; d < DIM; d++)
@@ -186,6 +191,71 @@ static inline double alpha_rate(const struct particle *p, const struct params *p
 }
 #endif
 
+#ifdef CULLEN_DEHNEN
+/* Cullen & Dehnen (2010)'s shear limiter xi = |div v|^2 / (|div v|^2 + tr(S S^T)),
+ * S the traceless symmetric part of the velocity gradient (their eq. 16 without the
+ * (1 - R)^4 factor, as SPHENIX, Borrow et al. 2022, eq. 29): 1 in pure compression, 0 in
+ * pure shear, where the Balsara switch needs a curl larger than the noise of div v. */
+static double shear_limiter(const double g[DIM * DIM])
+{
+    double div = 0.0, shear = 0.0;
+    for (int a = 0; a < DIM; a++)
+        div += g[a * DIM + a];
+    for (int a = 0; a < DIM; a++)
+        for (int b = 0; b < DIM; b++) {
+            double s = 0.5 * (g[a * DIM + b] + g[b * DIM + a]) - (a == b ? div / DIM : 0.0);
+            shear += s * s;
+        }
+    double div2 = div * div;
+    return div2 > 0.0 ? div2 / (div2 + shear) : 0.0;
+}
+
+/* Cullen & Dehnen (2010), sec. 2.3: the shock indicator A = xi max(0, -d(div v)/dt),
+ * d(div v)/dt from div v at the particle's last two force evaluations, `elapsed` apart
+ * (as SPHENIX); alpha_loc = alpha_max h^2 A / (c^2 + h^2 A) with h the kernel's support
+ * radius and c the sound speed (as Phantom, which uses its own h, half of the cubic
+ * spline's support); alpha jumps up to alpha_loc, or decays towards max(alpha_loc,
+ * MinAlpha) as exp(-elapsed/tau), tau = ViscDecayLength h / c. */
+static double cullen_dehnen_alpha(const struct particle *p, const struct params *par,
+                                  double div, double elapsed)
+{
+    double rate = (div - p->DivVelLast) / elapsed, h2 = p->Hsml * p->Hsml;
+    double a = shear_limiter(p->VelGrad) * MAX(0.0, -rate), c2 = p->SoundSpeed * p->SoundSpeed;
+    double alpha_loc = a > 0.0 ? par->ArtBulkViscConst * h2 * a / (c2 + h2 * a) : 0.0;
+    if (alpha_loc >= p->Alpha)
+        return alpha_loc;
+    double floor = MAX(alpha_loc, par->MinAlpha);
+    if (p->Alpha <= floor)
+        return floor;
+    double tau = par->ViscDecayLength * p->Hsml / p->SoundSpeed;
+    return floor + (p->Alpha - floor) * exp(-elapsed / tau);
+}
+
+/* The switch of the particles of the present update, from their density pass's
+ * velocity gradient, before the force pass reads their alpha; `first` (the start's
+ * forces) only records div v and the time. */
+void update_viscosity_switch(struct particle *P, int npart, const struct params *par,
+                             const struct tree *t, double time, int first)
+{
+    const unsigned char *marks = active_marks(t);
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
+    shared(P, npart, par, marks, time, first) schedule(static)
+    for (int i = 0; i < npart; i++) {
+        struct particle *p = &P[i];
+        if (!is_marked(marks, i))
+            continue;
+        double div = 0.0;
+        for (int a = 0; a < DIM; a++)
+            div += p->VelGrad[a * DIM + a];
+        double elapsed = time - p->TimeLast;
+        if (!first && elapsed > 0.0)
+            p->Alpha = cullen_dehnen_alpha(p, par, div, elapsed);
+        p->DivVelLast = div;
+        p->TimeLast = time;
+    }
+}
+#endif
+
 /* Pack what the force loop reads of particle i, with its divisions done. */
 static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
 {
@@ -202,6 +272,9 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
     in->Mass = p->Mass;
 #ifdef REDUCEVISC
     in->AlphaPred = p->AlphaPred;
+#endif
+#ifdef CULLEN_DEHNEN
+    in->AlphaPred = p->Alpha; /* set before this pass (update_viscosity_switch) */
 #endif
 #ifdef AC
     in->Pressure = p->Pressure;

@@ -128,6 +128,9 @@ int compute_forces(struct run_state *s, struct particle *P, int npart,
     if (compute_density(P, npart, par, &s->tree, &s->err))
         return -1;
     compute_eos(P, npart, par, &s->tree);
+#ifdef CULLEN_DEHNEN
+    update_viscosity_switch(P, npart, par, &s->tree, s->Time, 0);
+#endif
     if (compute_hydro_force(P, npart, par, &s->tree))
         return fail(s, RUN_NO_MEMORY, "out of memory in the neighbour search");
     return 0;
@@ -329,6 +332,9 @@ int run_init(struct run_state *s, struct particle *P, int npart, const struct pa
         }
     }
     compute_eos(P, npart, par, &s->tree);
+#ifdef CULLEN_DEHNEN
+    update_viscosity_switch(P, npart, par, &s->tree, time, 1);
+#endif
     if (compute_hydro_force(P, npart, par, &s->tree))
         return fail(s, RUN_NO_MEMORY, "out of memory in the neighbour search");
     /* the health first: a NaN would also collapse the first step */

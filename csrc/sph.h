@@ -9,6 +9,8 @@
  * Godunov SPH's (gsph.h), which has no artificial viscosity: REDUCEVISC and AC do not
  * combine with it.  REFRESH_SLEEPERS adds to INDIVIDUAL_TIMESTEPS the density of the
  * sleeping neighbours of the active particles at every step (density.c).
+ * CULLEN_DEHNEN replaces REDUCEVISC's alpha by Cullen & Dehnen's (2010) switch, which
+ * needs the linear-exact velocity gradient (density.c: velocity_gradient).
  */
 #ifndef SPH_H
 #define SPH_H
@@ -35,6 +37,12 @@
 
 #if defined(GSPH) && (defined(REDUCEVISC) || defined(AC))
 #error "GSPH has no artificial viscosity: REDUCEVISC and AC do not combine with it"
+#endif
+#if defined(CULLEN_DEHNEN) && (defined(REDUCEVISC) || defined(GSPH))
+#error "CULLEN_DEHNEN is a viscosity switch: it replaces REDUCEVISC and GSPH has no viscosity"
+#endif
+#if defined(REDUCEVISC) || defined(CULLEN_DEHNEN)
+#define VARIABLE_ALPHA /* each particle carries its own viscosity alpha */
 #endif
 #if defined(GSPH_ANRS) && !defined(GSPH)
 #error "GSPH_ANRS chooses the pair Riemann solver of GSPH: it needs GSPH"
@@ -108,6 +116,12 @@ struct particle {
     double AlphaPred;
     double DtAlpha;
 #endif
+#ifdef CULLEN_DEHNEN
+    double Alpha;            /* viscosity coefficient, Cullen & Dehnen 2010 */
+    double VelGrad[DIM * DIM]; /* linear-exact dv_a/dx_b, row-major (density.c) */
+    double DivVelLast;       /* tr VelGrad at the particle's last force evaluation */
+    double TimeLast;         /* and the time of it */
+#endif
 #ifdef INDIVIDUAL_TIMESTEPS
     long long TimeBin; /* the step is DtOutput / 2^TimeBin */
     long long TiBegin; /* tick at which the step began */
@@ -128,7 +142,7 @@ struct params {
 #endif
     double CourantFac;
     double Nngb;
-#ifdef REDUCEVISC
+#ifdef VARIABLE_ALPHA
     double MinAlpha;
     double ViscDecayLength;
 #endif
@@ -226,8 +240,8 @@ struct hydro_input {
     double Balsara;
 #endif
     double Mass;
-#ifdef REDUCEVISC
-    double AlphaPred;
+#ifdef VARIABLE_ALPHA
+    double AlphaPred; /* REDUCEVISC: predicted; CULLEN_DEHNEN: that of the last update */
 #endif
 #if defined(AC) || defined(GSPH)
     double Pressure;
@@ -434,6 +448,10 @@ void eos_particle(struct particle *p, double gamma);
 /* ---- hydro.c ---- */
 int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                          const struct tree *t);
+#ifdef CULLEN_DEHNEN
+void update_viscosity_switch(struct particle *P, int npart, const struct params *par,
+                             const struct tree *t, double time, int first);
+#endif
 
 /* ---- timestep.c ---- */
 double particle_timestep(const struct particle *p, const struct params *par);

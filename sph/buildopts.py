@@ -7,8 +7,8 @@ import math
 import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
-SWITCHES = ("REDUCEVISC", "AC", "GSPH", "GSPH_ANRS", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS",
-            "REFRESH_SLEEPERS")
+SWITCHES = ("REDUCEVISC", "CULLEN_DEHNEN", "AC", "GSPH", "GSPH_ANRS", "WENDLAND_C4",
+            "INDIVIDUAL_TIMESTEPS", "REFRESH_SLEEPERS")
 # GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
 NOT_WITH_GSPH = ("REDUCEVISC", "AC")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
@@ -16,7 +16,8 @@ VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
 SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
-           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DGSPH_ANRS (with "
+           "-DREDUCEVISC, -DCULLEN_DEHNEN (not with -DREDUCEVISC or -DGSPH), -DAC, -DGSPH (not "
+           "with -DREDUCEVISC or -DAC), -DGSPH_ANRS (with "
            "-DGSPH), -DWENDLAND_C4, -DINDIVIDUAL_TIMESTEPS, -DREFRESH_SLEEPERS (with "
            "-DINDIVIDUAL_TIMESTEPS), -DPERIODIC=<box size>, -DOMP=<threads>")
 
@@ -74,6 +75,15 @@ def parse_opt(opt):
                        "artificial viscosity or conduction to tune; in the Makefile comment "
                        "out 'OPT += -DGSPH' or "
                        + " and ".join(f"'OPT += -D{name}'" for name in clash))
+    if "CULLEN_DEHNEN" in flags:
+        # a switch for the viscosity's alpha: REDUCEVISC is another, GSPH has no viscosity
+        for other, why in (("REDUCEVISC", "both set the viscosity's alpha, Cullen & Dehnen's "
+                            "switch replaces Morris & Monaghan's"),
+                           ("GSPH", "Godunov SPH has no artificial viscosity to switch")):
+            if other in flags:
+                raise OptError(f"OPT flag -DCULLEN_DEHNEN does not combine with -D{other}: "
+                               f"{why}; in the Makefile comment out 'OPT += -D{other}' or "
+                               "'OPT += -DCULLEN_DEHNEN'")
     if "GSPH_ANRS" in flags and "GSPH" not in flags:
         raise OptError("OPT flag -DGSPH_ANRS chooses the pair Riemann solver of Godunov "
                        "SPH and needs -DGSPH: in the Makefile uncomment 'OPT += -DGSPH' or "

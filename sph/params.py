@@ -31,6 +31,8 @@ def _within(lo, hi, open_lo=False):
 _any = (lambda v: True, "")
 _STATE = _within(1e-12, 1e12)  # densities, pressures, energies: far from overflow in
                                # any product the run forms of them
+# a key's option: one flag, or a tuple of flags any of which takes the key
+VARIABLE_ALPHA = ("REDUCEVISC", "CULLEN_DEHNEN")
 ABSENT = "absent"  # default of an optional key that stays out of the values when missing
 
 KEYS = (
@@ -53,8 +55,9 @@ KEYS = (
     # checked in _check_consistency
     Key("Nngb", float, None, (lambda v: v > 1, "must be > 1"),
         "neighbours within h (a real number)"),
-    Key("MinAlpha", float, "REDUCEVISC", _within(0.0, 10.0), "lower bound of alpha"),
-    Key("ViscDecayLength", float, "REDUCEVISC", _within(0.0, 100.0, open_lo=True),
+    # either alpha switch: Morris & Monaghan's or Cullen & Dehnen's
+    Key("MinAlpha", float, VARIABLE_ALPHA, _within(0.0, 10.0), "lower bound of alpha"),
+    Key("ViscDecayLength", float, VARIABLE_ALPHA, _within(0.0, 100.0, open_lo=True),
         "alpha decays to MinAlpha over this many h / c"),
     # Price (2008) uses 1; at 100 the run stops on its entropy check (stress matrix)
     Key("ArtBulkCondConst", float, "AC", _within(0.0, 100.0),
@@ -73,9 +76,21 @@ KEYS = (
 KEYS_BY_NAME = {key.name: key for key in KEYS}
 
 
+def has_option(key, options):
+    """Whether the build has the key's option (one of them, for a tuple)."""
+    flags = key.option if isinstance(key.option, tuple) else (key.option,)
+    return any(flag in options for flag in flags)
+
+
+def option_text(key):
+    """The key's option as the messages name it: -DAC, or -DREDUCEVISC or -DCULLEN_DEHNEN."""
+    flags = key.option if isinstance(key.option, tuple) else (key.option,)
+    return " or ".join("-D" + flag for flag in flags)
+
+
 def applies(key, options):
     """Whether a build with the OPT names `options` takes the key."""
-    return (key.option is None or key.option in options) and key.not_with not in options
+    return (key.option is None or has_option(key, options)) and key.not_with not in options
 
 
 class ParamError(ValueError):
@@ -138,9 +153,10 @@ def read_params(path, options):
                              + ", ".join(KEYS_BY_NAME))
         if name in values:
             raise ParamError(f"{here}: key '{name}' given twice (first on line {where[name]})")
-        if key.option and key.option not in options:
-            raise ParamError(f"{here}: key '{name}' needs a build with -D{key.option}: "
-                             f"uncomment 'OPT += -D{key.option}' in the Makefile and run "
+        if key.option and not has_option(key, options):
+            lines = " or ".join(f"'OPT += {flag}'" for flag in option_text(key).split(" or "))
+            raise ParamError(f"{here}: key '{name}' needs a build with {option_text(key)}: "
+                             f"uncomment {lines} in the Makefile and run "
                              "make, or remove the line")
         if key.not_with in options:
             raise ParamError(f"{here}: key '{name}' does not apply to a -D{key.not_with} "
@@ -160,10 +176,10 @@ def read_params(path, options):
     for key in KEYS:
         if key.name in values or key.default is ABSENT:
             continue
-        if key.default is not None and key.option in options:
+        if key.default is not None and has_option(key, options):
             values[key.name] = key.default
         if key.name not in values and applies(key, options):
-            extra = f" (a -D{key.option} build needs it)" if key.option else ""
+            extra = f" (a {option_text(key)} build needs it)" if key.option else ""
             raise ParamError(f"{path}: key '{key.name}' is missing{extra}: add a line "
                              f"'{key.name} <value>' ({key.help})")
     _check_consistency(path, values, where, options)

@@ -34,7 +34,9 @@ RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc
                   # individual time steps: the bins, and what a sleeping particle's
                   # neighbours read of it before it is next active (GSPH: its gradients)
                   "TimeBin", "DhsmlDensityFactor", "CurlVel",
-                  "GradDensity", "GradPressure", "Shear")
+                  "GradDensity", "GradPressure", "Shear",
+                  # CULLEN_DEHNEN: d(div v)/dt needs div v and the time of the last update
+                  "VelGrad", "DivVelLast", "TimeLast")
 INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
@@ -106,12 +108,22 @@ def make_particles(sph, scene, params):
     given = "u" if "u" in ic else "P"
     particles["Entropy"] = ic[given]
     particles["ID"] = np.arange(n)
-    if "Alpha" in particles.dtype.names:
+    set_initial_alpha(particles, params)
+    return particles, given
+
+
+def set_initial_alpha(particles, params):
+    """The viscosity's alpha at the start, in builds where each particle has one."""
+    if "DivVelLast" in particles.dtype.names:
+        # Cullen & Dehnen's switch raises alpha within one step where a flow begins to
+        # compress, so it starts at the floor: at full viscosity it would damp a shear
+        # layer for its first few ViscDecayLength h / c
+        particles["Alpha"] = params["MinAlpha"]
+    elif "Alpha" in particles.dtype.names:
         # start at full viscosity: alpha decays within a few ViscDecayLength h / c where
         # it is not needed, while a cold medium that a shock is about to hit (c ~ 0, so
         # a long decay time) keeps it until the shock arrives
         particles["Alpha"] = params["ArtBulkViscConst"]
-    return particles, given
 
 
 def id_order(particles):
