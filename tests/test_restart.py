@@ -1,6 +1,6 @@
 """Issue 7, continued: SIGINT / SIGTERM stop a run between outputs without losing a
 file, and `--restart SNAPSHOT` continues bit for bit (1-D, 2-D KH, REDUCEVISC + AC,
-GSPH),
+GSPH, CULLEN_DEHNEN),
 refusing a changed physics parameter or a build with other options.
 """
 import glob
@@ -141,6 +141,17 @@ def test_restart_reducevisc_ac_bit_for_bit(build, tmp_path):
     assert np.ptp(cols["alpha"]) > 0
 
 
+def test_restart_cullen_dehnen_bit_for_bit(build, tmp_path):
+    """Cullen & Dehnen's alpha needs div v and the time of the particle's last update
+    (d(div v)/dt, csrc/hydro.c): both come with the restart state."""
+    values = scene_params("shocktube/shock_cd.param", "CULLEN_DEHNEN")
+    full, cut = assert_restart_identical(build("-DONE_D_SHOCKTUBE -DCULLEN_DEHNEN -DOMP=2"),
+                                         tmp_path, values, 5, 10)
+    log = "shock_cd_conservation.txt"
+    assert read_bytes(os.path.join(str(full), log)) == read_bytes(os.path.join(str(cut), log))
+    assert np.ptp(read_snapshot(snapshot_path(full, "shock_cd", 10))[1]["alpha"]) > 0
+
+
 def test_restart_gsph_bit_for_bit(build, tmp_path):
     """GSPH keeps the entropy as its thermal field and its forces depend on the state
     alone (gsph.h), so a restart continues it bit for bit too."""
@@ -171,6 +182,10 @@ INDIVIDUAL_CASES = {
                 scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=16, MaxTime=0.02), 1, 2),
     "3d-refresh": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2",
                    scene_params("sedov/sedov.param", Ngrid=16, MaxTime=0.02), 1, 2),
+    # Cullen & Dehnen: each particle's alpha changes at its own updates
+    "2d-cd-ac": ("-DTWO_D_KH -DCULLEN_DEHNEN -DAC -DWENDLAND_C4 -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+                 scene_params("kh/kh_mcnally_cd.param", "TWO_D_KH CULLEN_DEHNEN AC",
+                              Ngrid=24, MaxTime=0.15), 1, 3),
 }
 
 

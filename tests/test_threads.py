@@ -33,6 +33,11 @@ SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.
 SEDOV_PLAIN = scene_params("sedov/sedov.param", OutputFileBase="sedov", Ngrid=17,
                            MaxTime=0.004, DtOutput=0.002)
 
+TUBE_CD = scene_params("shocktube/shock_cd.param", "CULLEN_DEHNEN", Ngrid=8000,
+                      MaxTime=0.01, DtOutput=0.005)
+KH_CD = scene_params("kh/kh_mcnally_cd.param", "TWO_D_KH CULLEN_DEHNEN AC",
+                     OutputFileBase="kh", Ngrid=96, MaxTime=0.04, DtOutput=0.02)
+
 CASES = {
     "1d": ("-DONE_D_SHOCKTUBE -DOMP=2", TUBE),
     "1d-periodic-visc-ac": ("-DONE_D_SHOCKTUBE -DPERIODIC=1.0 -DREDUCEVISC -DAC -DOMP=2",
@@ -50,6 +55,10 @@ CASES = {
                                  SEDOV_GSPH),
     "3d-sedov-individual-refresh": (
         "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2", SEDOV_PLAIN),
+    # Cullen & Dehnen: the switch's pass before the force pass, and the velocity gradient
+    "1d-cd-individual": ("-DONE_D_SHOCKTUBE -DCULLEN_DEHNEN -DINDIVIDUAL_TIMESTEPS -DOMP=2",
+                         TUBE_CD),
+    "2d-kh-cd-ac": ("-DTWO_D_KH -DCULLEN_DEHNEN -DAC -DWENDLAND_C4 -DOMP=2", KH_CD),
 }
 
 
