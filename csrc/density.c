@@ -234,8 +234,8 @@ static int invert_symmetric(const double a[DIM * DIM], double c[DIM * DIM])
     return 1;
 }
 
-/* The linear-exact velocity gradient of particle i at its h (Cullen & Dehnen 2010,
- * eq. 18; Price 2012, sec. 4.2): with the moment matrix
+/* The linear-exact velocity gradient of particle i at its h (Cullen & Dehnen 2010;
+ * Price 2012): with the moment matrix
  *   tau_i = sum_j m_j (x_j - x_i)(x_j - x_i)^T W(r_ij, h_i) / rho_i,
  *   dv_a/dx_b = [ sum_j (m_j / rho_i) (v_j - v_i)_a (x_j - x_i)^T W(r_ij, h_i) tau_i^-1 ]_b,
  * exact for a linear velocity field.  rho_i and the kernel's sigma/h^D cancel between

@@ -193,9 +193,9 @@ static inline double alpha_rate(const struct particle *p, const struct params *p
 
 #ifdef CULLEN_DEHNEN
 /* Cullen & Dehnen (2010)'s shear limiter xi = |div v|^2 / (|div v|^2 + tr(S S^T)),
- * S the traceless symmetric part of the velocity gradient (their eq. 16 without the
- * (1 - R)^4 factor, as SPHENIX, Borrow et al. 2022, eq. 29): 1 in pure compression, 0 in
- * pure shear, where the Balsara switch needs a curl larger than the noise of div v. */
+ * S the traceless symmetric part of the velocity gradient (without their (1 - R)^4
+ * factor): 1 in pure compression, 0 in pure shear, where the Balsara switch needs a
+ * curl larger than the noise of div v. */
 static double shear_limiter(const double g[DIM * DIM])
 {
     double div = 0.0, shear = 0.0;
@@ -210,7 +210,7 @@ static double shear_limiter(const double g[DIM * DIM])
     return div2 > 0.0 ? div2 / (div2 + shear) : 0.0;
 }
 
-/* Cullen & Dehnen (2010), sec. 2.3: the shock indicator A = xi max(0, -d(div v)/dt),
+/* Cullen & Dehnen (2010): the shock indicator A = xi max(0, -d(div v)/dt),
  * d(div v)/dt from div v at the particle's last two force evaluations, `elapsed` apart
  * (as SPHENIX); alpha_loc = alpha_max h^2 A / (c^2 + h^2 A) with h the kernel's support
  * radius and c the sound speed (as Phantom, which uses its own h, half of the cubic

@@ -18,6 +18,8 @@ import pytest
 from conftest import scene_params, write_param
 from sph import ics, riemann
 from sph import run as runmod
+from sph.buildopts import OptError, parse_opt
+from sph.params import ParamError, read_params
 from sph.snapshot import read_snapshot
 
 KH_CD = "-DTWO_D_KH -DCULLEN_DEHNEN -DAC -DWENDLAND_C4 -DOMP=2"
@@ -185,3 +187,23 @@ def test_conservation(build, tubes, tmp_path):
     sum_mv = log[0, 2] * np.mean(np.abs(cols["vx"]) + np.abs(cols["vy"]))
     assert np.all(np.abs(log[:, 3:5] - log[0, 3:5]) < 1e-13 * sum_mv)
     assert np.max(np.abs(log[:, -1])) < 3e-5
+
+
+@pytest.mark.parametrize("other", ["REDUCEVISC", "GSPH"])
+def test_build_refuses_another_alpha_or_no_viscosity(other):
+    """Two switches for one alpha, or a switch without a viscosity: refused before any
+    compilation, naming both OPT lines."""
+    with pytest.raises(OptError) as err:
+        parse_opt(f"-DTWO_D_KH -DCULLEN_DEHNEN -D{other}")
+    assert "'OPT += -DCULLEN_DEHNEN'" in str(err.value)
+    assert f"'OPT += -D{other}'" in str(err.value)
+
+
+def test_switch_parameters_belong_to_either_alpha_switch(tmp_path):
+    """MinAlpha and ViscDecayLength: read by CULLEN_DEHNEN builds, and a build with
+    neither switch names both flags."""
+    path = write_param(str(tmp_path), "shock_cd.param", **TUBE_CD_PARAMS)
+    assert read_params(path, {"ONE_D_SHOCKTUBE", "CULLEN_DEHNEN"})["MinAlpha"] == 0.0
+    with pytest.raises(ParamError) as err:
+        read_params(path, {"ONE_D_SHOCKTUBE"})
+    assert "-DREDUCEVISC or -DCULLEN_DEHNEN" in str(err.value)
