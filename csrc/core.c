@@ -32,6 +32,9 @@ const char *build_options(void)
 #ifdef WENDLAND_C4
         " WENDLAND_C4"
 #endif
+#ifdef IAD
+        " IAD"
+#endif
 #ifdef INDIVIDUAL_TIMESTEPS
         " INDIVIDUAL_TIMESTEPS"
 #endif
@@ -113,6 +116,9 @@ static const struct field fields[] = {
     FIELD(Balsara, 1),      FIELD(MaxSignalVel, 1), FIELD(NumNgb, 1),
 #ifdef REDUCEVISC
     FIELD(Alpha, 1),        FIELD(AlphaPred, 1),    FIELD(DtAlpha, 1),
+#endif
+#ifdef LINEAR_GRADIENTS
+    FIELD(GradMatrix, NSHEAR), FIELD(VelGrad, DIM * DIM),
 #endif
 #ifdef INDIVIDUAL_TIMESTEPS
     INTEGER_FIELD(TimeBin), INTEGER_FIELD(TiBegin),

@@ -11,6 +11,9 @@
  * With individual steps the pass also keeps the active particles' neighbour lists
  * for the force pass and marks their sleeping neighbours (keep_neighbours), and with
  * REFRESH_SLEEPERS a second pass gives those their density too (refresh_halo).
+ * With LINEAR_GRADIENTS one more loop over the neighbours at the solved h gives the
+ * inverse moment matrix and the linear-exact velocity gradient, from which div v and
+ * curl v are then taken (set_linear_gradients).
  */
 #include <float.h>
 #include <math.h>
@@ -202,6 +205,81 @@ static void set_density(struct particle *pi, const struct neighbour_sums *s)
     pi->CurlVel = dnorm * s->curl / rho;
 }
 
+#ifdef LINEAR_GRADIENTS
+/* The inverse of a symmetric matrix by its NSHEAR components (sph.h), by cofactors. */
+static void sym_inverse(const double m[NSHEAR], double inv[NSHEAR])
+{
+#if DIM == 1
+    inv[0] = 1.0 / m[0];
+#elif DIM == 2
+    double det = m[0] * m[1] - m[2] * m[2];
+    inv[0] = m[1] / det;
+    inv[1] = m[0] / det;
+    inv[2] = -m[2] / det;
+#else
+    double xx = m[0], yy = m[1], zz = m[2], xy = m[3], xz = m[4], yz = m[5];
+    double cxx = yy * zz - yz * yz, cyy = xx * zz - xz * xz, czz = xx * yy - xy * xy;
+    double cxy = xz * yz - xy * zz, cxz = xy * yz - xz * yy, cyz = xy * xz - xx * yz;
+    double det = xx * cxx + xy * cxy + xz * cxz;
+    inv[0] = cxx / det;
+    inv[1] = cyy / det;
+    inv[2] = czz / det;
+    inv[3] = cxy / det;
+    inv[4] = cxz / det;
+    inv[5] = cyz / det;
+#endif
+}
+
+/* At particle i's solved h and density: the inverse C_i of the moment matrix
+ * tau_i = sum_j (m_j/rho_i)(x_j - x_i)(x_j - x_i)^T W(r_ij, h_i) (Garcia-Senz, Cabezon
+ * & Escartin 2012, eq. 6), and the linear-exact velocity gradient (linear_gradient,
+ * sph.h), whose trace and antisymmetric part replace the kernel estimates of div v
+ * and |curl v| (set_density), exact for a linear velocity field.  The list's r2 holds
+ * distances (neighbour_distances); candidates beyond h add zeros. */
+static void set_linear_gradients(struct particle *pi, const struct density_input *in,
+                                 int i, const struct ngb_list *list, const double *r)
+{
+    double hinv = 1.0 / pi->Hsml, tau[NSHEAR] = {0.0}, dv_dx[DIM][DIM] = {{0.0}};
+    for (int k = 0; k < list->n; k++) {
+        const struct density_input *pj = &in[list->idx[k]];
+        double mw = pj->Mass * kernel_shape(r[k] * hinv), dx[DIM], dv[DIM];
+        for (int d = 0; d < DIM; d++) {
+            dx[d] = nearest_image(pj->Pos[d] - in[i].Pos[d]);
+            dv[d] = pj->VelPred[d] - in[i].VelPred[d];
+        }
+        for (int a = 0; a < DIM; a++) {
+            for (int b = a; b < DIM; b++)
+                tau[sym_index(a, b)] += mw * dx[a] * dx[b];
+            for (int b = 0; b < DIM; b++)
+                dv_dx[a][b] += mw * dv[a] * dx[b];
+        }
+    }
+    /* W / rho = KERNEL_NORM h^-D w / rho: the same factor on both sums */
+    double scale = KERNEL_NORM / (pow_dim(pi->Hsml) * pi->Density);
+    for (int c = 0; c < NSHEAR; c++)
+        tau[c] *= scale;
+    sym_inverse(tau, pi->GradMatrix);
+    double div = 0.0;
+    for (int a = 0; a < DIM; a++) {
+        for (int b = 0; b < DIM; b++)
+            dv_dx[a][b] *= scale;
+        linear_gradient(pi->GradMatrix, dv_dx[a], &pi->VelGrad[a * DIM]);
+        div += pi->VelGrad[a * DIM + a];
+    }
+    const double *g = pi->VelGrad;
+    pi->DivVel = div;
+#if DIM == 2
+    pi->CurlVel = fabs(g[2] - g[1]); /* dv_y/dx - dv_x/dy */
+#elif DIM == 3
+    double wx = g[7] - g[5], wy = g[2] - g[6], wz = g[3] - g[1];
+    pi->CurlVel = sqrt(wx * wx + wy * wy + wz * wz);
+#else
+    (void)g;
+    pi->CurlVel = 0.0;
+#endif
+}
+#endif
+
 /* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
  * count its neighbours, i itself included (the list's r2 holds distances r here, see
  * neighbour_distances); with individual steps the sleeping j with h_i <= r_ij < h_j
@@ -333,6 +411,9 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
             if (status == -1 && i < *failed)
                 *failed = i;
             set_density(&P[i], &sums);
+#ifdef LINEAR_GRADIENTS
+            set_linear_gradients(&P[i], t->density, i, &w->list, w->list.r2);
+#endif
             if (keep)
                 *overflow |= keep_neighbours(t, P, i, &w->list);
             else

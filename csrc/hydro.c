@@ -10,6 +10,18 @@
  * plus, with AC, Price (2008) conduction  du_i/dt = sum_j m_j/rhobar_ij alpha_c v_sig^u
  * (u_i - u_j) rhat_ij . grad_i Wbar_ij,  v_sig^u = sqrt(|P_i - P_j| / rhobar_ij).
  *
+ * With -DIAD the kernel gradients are the integral approach's (Garcia-Senz, Cabezon &
+ * Escartin 2012, "IAD0"): f_i grad_i W(r_ij, h_i) becomes A_ij(h_i) = C_i (x_j - x_i)
+ * W(r_ij, h_i), f_j grad_i W(r_ij, h_j) becomes A_ij(h_j) = C_j (x_j - x_i) W(r_ij, h_j),
+ * C the inverse moment matrix (density.c), and grad_i Wbar_ij the mean of the two:
+ * exact gradients of linear fields.  A_ji = -A_ij, so the pair forces still cancel and
+ * momentum is conserved to round-off; but A_ij is not along x_ij, so angular momentum
+ * is not conserved.  The thermal energy changes by du_i/dt = (P_i/rho_i^2) sum_j m_j
+ * v_ij . A_ij(h_i), the work of the pair forces, while the entropy method's adiabatic
+ * du_i/dt is P_i/rho_i^2 drho_i/dt = (P_i/rho_i^2) f_i sum_j m_j v_ij . grad_i W(r_ij,
+ * h_i); the entropy rate carries the difference, so that the total energy is conserved
+ * to the time integration's error.
+ *
  * With -DGSPH the pairs are Godunov SPH's instead (gsph.h): the loop, the blocks'
  * geometry (load_lane) and the lane sums below are the same.
  *
@@ -89,6 +101,9 @@ struct neighbour_block {
     struct block_geometry geo;
     double Hinv[LANES], DwNorm[LANES], PresTerm[LANES];
     double Density[LANES], SoundSpeed[LANES], Balsara[LANES];
+#ifdef IAD
+    double GradMatrixW[NSHEAR][LANES];
+#endif
 #ifdef REDUCEVISC
     double AlphaPred[LANES];
 #endif
@@ -106,6 +121,10 @@ struct pair_sums {
 #ifdef AC
     double du_cond[LANES];
 #endif
+#ifdef IAD
+    double work_iad[LANES]; /* sum_j m_j v_ij . A_ij(h_i) */
+    double work_sph[LANES]; /* sum_j m_j v_ij . grad_i W(r_ij, h_i) */
+#endif
 };
 
 /* The m neighbours idx[] (at most LANES used) of particle i into b. */
@@ -120,6 +139,10 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
         b->Density[l] = pj->Density;
         b->SoundSpeed[l] = pj->SoundSpeed;
         b->Balsara[l] = pj->Balsara;
+#ifdef IAD
+        for (int c = 0; c < NSHEAR; c++)
+            b->GradMatrixW[c][l] = pj->GradMatrixW[c];
+#endif
 #ifdef REDUCEVISC
         b->AlphaPred[l] = pj->AlphaPred;
 #endif
@@ -128,6 +151,21 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
 #endif
     }
 }
+
+#ifdef IAD
+/* A_ij(h) = -C (x_i - x_j) w(r_ij/h) of lane l, C scaled by the kernel's norm
+ * (GradMatrixW): the integral approach's grad_i W(r_ij, h). */
+static inline void iad_gradient(const double *cw, int stride, const struct block_geometry *g,
+                                int l, double w, double a[DIM])
+{
+    for (int d = 0; d < DIM; d++) {
+        a[d] = 0.0;
+        for (int e = 0; e < DIM; e++)
+            a[d] -= cw[sym_index(d, e) * stride] * g->dx[e][l];
+        a[d] *= w;
+    }
+}
+#endif
 
 /* The pairs (i, j) of one block, j != i (r > 0). */
 static void add_block(const struct hydro_input *pi, const struct neighbour_block *b,
@@ -140,8 +178,11 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
             r2 += b->geo.dx[d][l] * b->geo.dx[d][l];
         double r = sqrt(r2);
         double dwi = pi->DwNorm * kernel_shape_deriv(r * pi->Hinv);
+#ifndef IAD
         double dwj = b->DwNorm[l] * kernel_shape_deriv(r * b->Hinv[l]);
-        double dwbar = 0.5 * (dwi + dwj), rinv = 1.0 / r;
+        double dwbar = 0.5 * (dwi + dwj);
+#endif
+        double rinv = 1.0 / r;
         double w = 0.0;
         for (int d = 0; d < DIM; d++)
             w += b->geo.dv[d][l] * b->geo.dx[d][l];
@@ -162,10 +203,33 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
 #endif
         double visc = alpha * 0.5 * vsig * approach * rhobar_inv * balsara;
 
+#ifdef IAD
+        double ai[DIM], aj[DIM], abar[DIM], abar_dv = 0.0, ai_dv = 0.0;
+        iad_gradient(pi->GradMatrixW, 1, &b->geo, l, kernel_shape(r * pi->Hinv), ai);
+        iad_gradient(&b->GradMatrixW[0][l], LANES, &b->geo, l,
+                     kernel_shape(r * b->Hinv[l]), aj);
+        double ti = pi->PresTerm + 0.5 * visc, tj = b->PresTerm[l] + 0.5 * visc;
+        for (int d = 0; d < DIM; d++) {
+            s->acc[d][l] -= b->geo.Mass[l] * (ti * ai[d] + tj * aj[d]);
+            abar[d] = 0.5 * (ai[d] + aj[d]);
+            abar_dv += abar[d] * b->geo.dv[d][l];
+            ai_dv += ai[d] * b->geo.dv[d][l];
+        }
+        s->dt_entropy[l] += b->geo.Mass[l] * visc * abar_dv;
+        s->work_iad[l] += b->geo.Mass[l] * ai_dv;
+        s->work_sph[l] += b->geo.Mass[l] * dwi * w;
+#ifdef AC
+        double dwbar = 0.0; /* rhat_ij . Abar_ij in place of dWbar/dr */
+        for (int d = 0; d < DIM; d++)
+            dwbar += abar[d] * b->geo.dx[d][l];
+        dwbar *= rinv;
+#endif
+#else
         double fac = b->geo.Mass[l] * (pi->PresTerm * dwi + b->PresTerm[l] * dwj + visc * dwbar) * rinv;
         for (int d = 0; d < DIM; d++)
             s->acc[d][l] -= fac * b->geo.dx[d][l];
         s->dt_entropy[l] += b->geo.Mass[l] * visc * w * dwbar;
+#endif
 
 #ifdef AC
         double ui = pi->Pressure / pi->Density, uj = b->Pressure[l] / b->Density[l]; /* (gamma-1) u */
@@ -195,7 +259,14 @@ static void pack_hydro_input(struct hydro_input *in, const struct particle *p)
     }
     in->Hinv = 1.0 / p->Hsml;
     in->DwNorm = kernel_deriv_norm(p->Hsml);
+#ifdef IAD
+    in->PresTerm = p->Pressure / (p->Density * p->Density); /* no grad-h factor */
+    double norm = KERNEL_NORM / pow_dim(p->Hsml);
+    for (int c = 0; c < NSHEAR; c++)
+        in->GradMatrixW[c] = norm * p->GradMatrix[c];
+#else
     in->PresTerm = p->DhsmlDensityFactor * p->Pressure / (p->Density * p->Density);
+#endif
     in->Density = p->Density;
     in->SoundSpeed = p->SoundSpeed;
     in->Balsara = p->Balsara;
@@ -221,6 +292,10 @@ static void start_sums(struct pair_sums *s, const struct hydro_input *pi)
 #ifdef AC
         s->du_cond[l] = 0.0;
 #endif
+#ifdef IAD
+        s->work_iad[l] = 0.0;
+        s->work_sph[l] = 0.0;
+#endif
     }
 }
 
@@ -235,6 +310,12 @@ static void finish_rates(struct particle *p, const struct pair_sums *s, const st
     p->DtEntropy = 0.5 * gm1 / rho_gm1 * lane_sum(s->dt_entropy);
 #ifdef AC
     p->DtEntropy += lane_sum(s->du_cond) / rho_gm1; /* du_cond carries its (gamma-1) */
+#endif
+#ifdef IAD
+    /* the pair forces' work on i's gas less what the entropy equation already gives it,
+     * du = P/rho^2 drho (see the header) */
+    double work = lane_sum(s->work_iad) - p->DhsmlDensityFactor * lane_sum(s->work_sph);
+    p->DtEntropy += gm1 / rho_gm1 * p->Pressure / (p->Density * p->Density) * work;
 #endif
     p->MaxSignalVel = lane_max(s->vsig_max);
 #ifdef REDUCEVISC

@@ -8,7 +8,10 @@
  * INDIVIDUAL_TIMESTEPS the time bins.  GSPH replaces the standard pair force by
  * Godunov SPH's (gsph.h), which has no artificial viscosity: REDUCEVISC and AC do not
  * combine with it.  REFRESH_SLEEPERS adds to INDIVIDUAL_TIMESTEPS the density of the
- * sleeping neighbours of the active particles at every step (density.c).
+ * sleeping neighbours of the active particles at every step (density.c).  IAD
+ * replaces the kernel gradients of standard SPH's force by the integral approach's
+ * (hydro.c); it needs LINEAR_GRADIENTS, each particle's moment matrix and velocity
+ * gradient (density.c), which GSPH, with gradients of its own, does not take.
  */
 #ifndef SPH_H
 #define SPH_H
@@ -38,6 +41,13 @@
 #endif
 #if defined(GSPH_ANRS) && !defined(GSPH)
 #error "GSPH_ANRS chooses the pair Riemann solver of GSPH: it needs GSPH"
+#endif
+
+#if defined(IAD) && defined(GSPH)
+#error "IAD replaces the kernel gradients of standard SPH's force; GSPH has its own gradients: IAD does not combine with it"
+#endif
+#ifdef IAD
+#define LINEAR_GRADIENTS
 #endif
 
 #if defined(REFRESH_SLEEPERS) && !defined(INDIVIDUAL_TIMESTEPS)
@@ -76,10 +86,34 @@
 static inline long long bin_ticks(long long bin) { return 1LL << (TIMEBIN_MAX - bin); }
 #endif
 
-#ifdef GSPH
-/* The symmetric velocity gradient (dv_a/dx_b + dv_b/dx_a)/2 by its distinct
- * components: xx (1-D); xx yy xy (2-D); xx yy zz xy xz yz (3-D). */
+#if defined(GSPH) || defined(LINEAR_GRADIENTS)
+/* A symmetric DIM x DIM matrix (GSPH's symmetric velocity gradient
+ * (dv_a/dx_b + dv_b/dx_a)/2, the moment matrix's inverse of LINEAR_GRADIENTS) by its
+ * distinct components: xx (1-D); xx yy xy (2-D); xx yy zz xy xz yz (3-D). */
 #define NSHEAR (DIM * (DIM + 1) / 2)
+
+/* The index of component (a, b) in that order. */
+static inline int sym_index(int a, int b)
+{
+    return a == b ? a : DIM + a + b - 1;
+}
+#endif
+
+#ifdef LINEAR_GRADIENTS
+/* The linear-exact gradient of a field q at particle i (Garcia-Senz, Cabezon &
+ * Escartin 2012, eq. 6): grad q = C_i b with b = sum_j (m_j/rho_i)(q_j - q_i)
+ * (x_j - x_i) W(r_ij, h_i) and C_i the inverse of the moment matrix
+ * tau_i = sum_j (m_j/rho_i)(x_j - x_i)(x_j - x_i)^T W(r_ij, h_i) (density.c):
+ * exact for every linear q, whatever the particles' order. */
+static inline void linear_gradient(const double C[NSHEAR], const double b[DIM],
+                                   double grad[DIM])
+{
+    for (int a = 0; a < DIM; a++) {
+        grad[a] = 0.0;
+        for (int c = 0; c < DIM; c++)
+            grad[a] += C[sym_index(a, c)] * b[c];
+    }
+}
 #endif
 
 /* One particle.  All fields are 8 bytes so that numpy can mirror the struct; the
@@ -103,6 +137,10 @@ struct particle {
     double Balsara;      /* shear switch F_i, Balsara 1995 */
     double MaxSignalVel; /* max_j (c_i + c_j - 3 min(0, w_ij)) */
     double NumNgb;       /* neighbours inside h_i, self included */
+#ifdef LINEAR_GRADIENTS
+    double GradMatrix[NSHEAR]; /* C_i, the inverse moment matrix (linear_gradient) */
+    double VelGrad[DIM * DIM]; /* dv_a/dx_b at [a DIM + b], linear-exact */
+#endif
 #ifdef REDUCEVISC
     double Alpha;     /* viscosity coefficient, Morris & Monaghan 1997 */
     double AlphaPred;
@@ -212,13 +250,16 @@ struct hydro_input {
     double VelPred[DIM];
     double Hinv;     /* 1 / h */
     double DwNorm;   /* dW/dr = DwNorm w'(r/h) */
+#ifdef IAD
+    double GradMatrixW[NSHEAR]; /* C KERNEL_NORM / h^D: A_ij = GradMatrixW (x_j - x_i) w */
+#endif
 #ifdef GSPH
     double ForceNorm;    /* f DwNorm */
     double Volume;       /* 1 / rho */
     double VolumeSpread; /* l^2 of the specific-volume interpolation */
     double GradDensity[DIM], GradPressure[DIM], Shear[NSHEAR];
 #else
-    double PresTerm; /* f P / rho^2 */
+    double PresTerm; /* f P / rho^2 (IAD: P / rho^2) */
 #endif
     double Density;
     double SoundSpeed;

@@ -8,17 +8,18 @@ import re
 
 SCENES = ("ONE_D_SHOCKTUBE", "TWO_D_KH", "THREE_D_SEDOV")
 SWITCHES = ("REDUCEVISC", "AC", "GSPH", "GSPH_ANRS", "WENDLAND_C4", "INDIVIDUAL_TIMESTEPS",
-            "REFRESH_SLEEPERS")
-# GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune
-NOT_WITH_GSPH = ("REDUCEVISC", "AC")
+            "REFRESH_SLEEPERS", "IAD")
+# GSPH (Godunov SPH) has no artificial viscosity or conduction for these to tune, and
+# gradients of its own in place of IAD's
+NOT_WITH_GSPH = ("REDUCEVISC", "AC", "IAD")
 VALUED = {"PERIODIC": "a positive box size, e.g. -DPERIODIC=1.0",
           "OMP": "a positive number of threads, e.g. -DOMP=2"}
 SYSTYPES = ("with_omp", "without_omp")
 
 ALLOWED = ("allowed flags: -DONE_D_SHOCKTUBE, -DTWO_D_KH, -DTHREE_D_SEDOV (exactly one), "
-           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC or -DAC), -DGSPH_ANRS (with "
+           "-DREDUCEVISC, -DAC, -DGSPH (not with -DREDUCEVISC, -DAC or -DIAD), -DGSPH_ANRS (with "
            "-DGSPH), -DWENDLAND_C4, -DINDIVIDUAL_TIMESTEPS, -DREFRESH_SLEEPERS (with "
-           "-DINDIVIDUAL_TIMESTEPS), -DPERIODIC=<box size>, -DOMP=<threads>")
+           "-DINDIVIDUAL_TIMESTEPS), -DIAD (not with -DGSPH), -DPERIODIC=<box size>, -DOMP=<threads>")
 
 
 class OptError(ValueError):
@@ -69,9 +70,15 @@ def parse_opt(opt):
                        "in the Makefile")
     clash = [name for name in NOT_WITH_GSPH if "GSPH" in flags and name in flags]
     if clash:
+        why = []
+        if set(clash) - {"IAD"}:
+            why.append("Godunov SPH has no artificial viscosity or conduction to tune")
+        if "IAD" in clash:
+            why.append("Godunov SPH has gradients of its own, which IAD's linear-exact "
+                       "gradients of standard SPH's force do not replace")
         raise OptError(f"OPT flag -DGSPH does not combine with "
-                       f"{' and '.join('-D' + name for name in clash)}: Godunov SPH has no "
-                       "artificial viscosity or conduction to tune; in the Makefile comment "
+                       f"{' and '.join('-D' + name for name in clash)}: {'; '.join(why)}; "
+                       "in the Makefile comment "
                        "out 'OPT += -DGSPH' or "
                        + " and ".join(f"'OPT += -D{name}'" for name in clash))
     if "GSPH_ANRS" in flags and "GSPH" not in flags:

@@ -32,10 +32,11 @@ RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "RampWidth", "BegTime", "DtOutput")
 RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc",
                   "DtEntropy", "DivVel", "Alpha", "DtAlpha",
                   # individual time steps: the bins, and what a sleeping particle's
-                  # neighbours read of it before it is next active (GSPH: its gradients)
+                  # neighbours read of it before it is next active (GSPH: its gradients;
+                  # IAD: its inverse moment matrix)
                   "TimeBin", "DhsmlDensityFactor", "CurlVel",
-                  "GradDensity", "GradPressure", "Shear")
-INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
+                  "GradDensity", "GradPressure", "Shear", "GradMatrix")
+INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel", "GradMatrix")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
 # ... and the one that stops the run: every scheme here keeps the total energy to about
