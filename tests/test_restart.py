@@ -1,6 +1,6 @@
 """Issue 7, continued: SIGINT / SIGTERM stop a run between outputs without losing a
 file, and `--restart SNAPSHOT` continues bit for bit (1-D, 2-D KH, REDUCEVISC + AC,
-GSPH),
+GSPH, IAD),
 refusing a changed physics parameter or a build with other options.
 """
 import glob
@@ -156,6 +156,17 @@ def test_restart_kh_gsph_bit_for_bit(build, tmp_path):
     assert_restart_identical(build("-DTWO_D_KH -DGSPH -DOMP=2"), tmp_path, values, 1, 3)
 
 
+KH_IAD = scene_params("kh/kh_mcnally_iad.param", "TWO_D_KH REDUCEVISC AC WENDLAND_C4 IAD",
+                      Ngrid=32, MaxTime=0.3, DtOutput=0.1)
+
+
+def test_restart_kh_iad_bit_for_bit(build, tmp_path):
+    """With the global step the density pass gives every particle its moment matrix
+    before the force, so the restart state needs none."""
+    opt = "-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4 -DIAD -DOMP=2"
+    assert_restart_identical(build(opt), tmp_path, KH_IAD, 1, 3)
+
+
 # Individual time steps: the bins come with the restart state (every output is a tick
 # where all steps end), and so do the fields a sleeping particle's neighbours read.
 INDIVIDUAL_CASES = {
@@ -169,6 +180,9 @@ INDIVIDUAL_CASES = {
     # particle has at an output
     "3d-gsph": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                 scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=16, MaxTime=0.02), 1, 2),
+    # IAD: a sleeping particle's moment matrix is that of its last update (the tube:
+    # at KH's small Ngrid every particle is in one bin, and none sleeps)
+    "1d-iad": ("-DONE_D_SHOCKTUBE -DIAD -DINDIVIDUAL_TIMESTEPS -DOMP=2", SHOCKTUBE, 5, 10),
     "3d-refresh": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2",
                    scene_params("sedov/sedov.param", Ngrid=16, MaxTime=0.02), 1, 2),
 }

@@ -28,6 +28,10 @@ TUBE_GSPH = scene_params("shocktube/shock_gsph.param", "GSPH", Ngrid=8000, MaxTi
 KH_GSPH = scene_params("kh/kh_gsph.param", "GSPH", Ngrid=96, MaxTime=0.1, DtOutput=0.05)
 SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.004,
                           DtOutput=0.002)
+# IAD: the moment matrix and the velocity gradient of the density pass, and the
+# neighbours' matrices in the force's blocks
+KH_IAD = scene_params("kh/kh_mcnally_iad.param", "TWO_D_KH REDUCEVISC AC WENDLAND_C4 IAD",
+                      OutputFileBase="kh", Ngrid=96, MaxTime=0.1, DtOutput=0.05)
 # individual time steps: the limiter's wake-up marks are written by several threads
 # (an integer maximum), the rest is gather form as with the global step
 SEDOV_PLAIN = scene_params("sedov/sedov.param", OutputFileBase="sedov", Ngrid=17,
@@ -48,6 +52,9 @@ CASES = {
     "3d-sedov-individual": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2", SEDOV_PLAIN),
     "3d-sedov-gsph-individual": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                                  SEDOV_GSPH),
+    "1d-iad": ("-DONE_D_SHOCKTUBE -DIAD -DOMP=2", TUBE),
+    "2d-kh-iad": ("-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4 -DIAD -DOMP=2", KH_IAD),
+    "1d-individual-iad": ("-DONE_D_SHOCKTUBE -DIAD -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
     "3d-sedov-individual-refresh": (
         "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2", SEDOV_PLAIN),
 }
