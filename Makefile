@@ -10,6 +10,7 @@ OPT += -DONE_D_SHOCKTUBE
 #OPT += -DGSPH            # beyond the slides: Godunov SPH (README); not with REDUCEVISC, AC
 #OPT += -DGSPH_ANRS       # beyond the slides: GSPH with Toro's non-iterative pair solver (README); needs GSPH
 #OPT += -DWENDLAND_C4     # beyond the slides: Wendland C4 kernel (README)
+#OPT += -DIAD             # beyond the slides: linear-exact (integral approach) gradients in the force (README); not with GSPH
 #OPT += -DINDIVIDUAL_TIMESTEPS   # beyond the slides: individual time steps (README)
 #OPT += -DREFRESH_SLEEPERS       # beyond the slides: with INDIVIDUAL_TIMESTEPS, the sleeping neighbours' density every step (README)
 

@@ -153,17 +153,16 @@ static void load_block(const struct hydro_input *in, const struct hydro_input *p
 }
 
 #ifdef IAD
-/* A_ij(h) = -C (x_i - x_j) w(r_ij/h) of lane l, C scaled by the kernel's norm
- * (GradMatrixW): the integral approach's grad_i W(r_ij, h). */
-static inline void iad_gradient(const double *cw, int stride, const struct block_geometry *g,
-                                int l, double w, double a[DIM])
+/* Component d of C (x_i - x_j) for lane l of a block, C's components c at
+ * cw[c * stride]: the neighbours' GradMatrixW in the block (stride LANES), or i's own
+ * (stride 1).  Scalars, no arrays: so the pair loop stays vectorised. */
+static inline double matrix_times_dx(const double *cw, int stride,
+                                     const struct block_geometry *g, int l, int d)
 {
-    for (int d = 0; d < DIM; d++) {
-        a[d] = 0.0;
-        for (int e = 0; e < DIM; e++)
-            a[d] -= cw[sym_index(d, e) * stride] * g->dx[e][l];
-        a[d] *= w;
-    }
+    double sum = 0.0;
+    for (int e = 0; e < DIM; e++)
+        sum += cw[sym_index(d, e) * stride] * g->dx[e][l];
+    return sum;
 }
 #endif
 
@@ -204,25 +203,24 @@ static void add_block(const struct hydro_input *pi, const struct neighbour_block
         double visc = alpha * 0.5 * vsig * approach * rhobar_inv * balsara;
 
 #ifdef IAD
-        double ai[DIM], aj[DIM], abar[DIM], abar_dv = 0.0, ai_dv = 0.0;
-        iad_gradient(pi->GradMatrixW, 1, &b->geo, l, kernel_shape(r * pi->Hinv), ai);
-        iad_gradient(&b->GradMatrixW[0][l], LANES, &b->geo, l,
-                     kernel_shape(r * b->Hinv[l]), aj);
+        /* A_ij(h_i) = -C_i (x_i - x_j) W(r_ij, h_i), the same with h_j, and their mean */
+        double wi = kernel_shape(r * pi->Hinv), wj = kernel_shape(r * b->Hinv[l]);
         double ti = pi->PresTerm + 0.5 * visc, tj = b->PresTerm[l] + 0.5 * visc;
+        double abar_dv = 0.0, ai_dv = 0.0, abar_dx = 0.0;
         for (int d = 0; d < DIM; d++) {
-            s->acc[d][l] -= b->geo.Mass[l] * (ti * ai[d] + tj * aj[d]);
-            abar[d] = 0.5 * (ai[d] + aj[d]);
-            abar_dv += abar[d] * b->geo.dv[d][l];
-            ai_dv += ai[d] * b->geo.dv[d][l];
+            double ai = -wi * matrix_times_dx(pi->GradMatrixW, 1, &b->geo, l, d);
+            double aj = -wj * matrix_times_dx(&b->GradMatrixW[0][l], LANES, &b->geo, l, d);
+            s->acc[d][l] -= b->geo.Mass[l] * (ti * ai + tj * aj);
+            double abar = 0.5 * (ai + aj);
+            abar_dv += abar * b->geo.dv[d][l];
+            abar_dx += abar * b->geo.dx[d][l];
+            ai_dv += ai * b->geo.dv[d][l];
         }
         s->dt_entropy[l] += b->geo.Mass[l] * visc * abar_dv;
         s->work_iad[l] += b->geo.Mass[l] * ai_dv;
         s->work_sph[l] += b->geo.Mass[l] * dwi * w;
 #ifdef AC
-        double dwbar = 0.0; /* rhat_ij . Abar_ij in place of dWbar/dr */
-        for (int d = 0; d < DIM; d++)
-            dwbar += abar[d] * b->geo.dx[d][l];
-        dwbar *= rinv;
+        double dwbar = abar_dx * rinv; /* rhat_ij . Abar_ij in place of dWbar/dr */
 #endif
 #else
         double fac = b->geo.Mass[l] * (pi->PresTerm * dwi + b->PresTerm[l] * dwj + visc * dwbar) * rinv;

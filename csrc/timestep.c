@@ -5,7 +5,8 @@
  *
  * With AC, conduction can lower a particle's entropy, and so can Godunov SPH's work
  * term (GSPH, gsph.h) where a particle expands faster than its pairs' interfaces (a
- * free end, a rarefaction into near vacuum); the step is also limited so that no
+ * free end, a rarefaction into near vacuum), and IAD's term where the pair forces'
+ * work on a particle is less than P/rho^2 drho/dt (hydro.c); the step is also limited so that no
  * particle loses more than the fraction CourantFac of its entropy in one step,
  * dt_i <= CourantFac A_i / |dA_i/dt|.  That keeps A > 0, and the entropy predicted to
  * the force time too (the slides warn that too much conduction drives entropy
@@ -19,7 +20,7 @@
 double particle_timestep(const struct particle *p, const struct params *par)
 {
     double dt = par->CourantFac * p->Hsml / p->MaxSignalVel;
-#if defined(AC) || defined(GSPH)
+#if defined(AC) || defined(GSPH) || defined(IAD)
     if (p->DtEntropy < 0.0)
         dt = fmin(dt, par->CourantFac * p->Entropy / -p->DtEntropy);
 #endif

@@ -277,3 +277,16 @@ def test_refresh_sleepers_needs_individual_timesteps():
         parse_opt("-DTHREE_D_SEDOV -DREFRESH_SLEEPERS")
     message = str(info.value)
     assert "'OPT += -DINDIVIDUAL_TIMESTEPS'" in message and "'OPT += -DREFRESH_SLEEPERS'" in message
+
+
+def test_iad_does_not_combine_with_gsph():
+    """-DIAD replaces the kernel gradients of standard SPH's force, which GSPH does not
+    use (it has gradients of its own): refused, saying so and naming both Makefile
+    lines; with the other flags it builds."""
+    assert "IAD" in parse_opt("-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4 -DIAD")
+    assert "IAD" in parse_opt("-DTHREE_D_SEDOV -DIAD -DINDIVIDUAL_TIMESTEPS")
+    with pytest.raises(OptError) as info:
+        parse_opt("-DONE_D_SHOCKTUBE -DGSPH -DIAD")
+    message = str(info.value)
+    assert "gradients of its own" in message and "artificial viscosity" not in message
+    assert "'OPT += -DGSPH'" in message and "'OPT += -DIAD'" in message
