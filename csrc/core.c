@@ -38,6 +38,9 @@ const char *build_options(void)
 #ifdef WENDLAND_C6
         " WENDLAND_C6"
 #endif
+#ifdef IAD
+        " IAD"
+#endif
 #ifdef INDIVIDUAL_TIMESTEPS
         " INDIVIDUAL_TIMESTEPS"
 #endif
@@ -121,8 +124,10 @@ static const struct field fields[] = {
     FIELD(Alpha, 1),        FIELD(AlphaPred, 1),    FIELD(DtAlpha, 1),
 #endif
 #ifdef CULLEN_DEHNEN
-    FIELD(Alpha, 1),        FIELD(VelGrad, DIM * DIM), FIELD(DivVelLast, 1),
-    FIELD(TimeLast, 1),
+    FIELD(Alpha, 1),        FIELD(DivVelLast, 1),   FIELD(TimeLast, 1),
+#endif
+#ifdef LINEAR_GRADIENTS
+    FIELD(GradMatrix, NSHEAR), FIELD(VelGrad, DIM * DIM),
 #endif
 #ifdef INDIVIDUAL_TIMESTEPS
     INTEGER_FIELD(TimeBin), INTEGER_FIELD(TiBegin),

@@ -32,12 +32,13 @@ RESTART_KEYS = PHYSICS_KEYS + ("Ngrid", "RampWidth", "BegTime", "DtOutput")
 RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc",
                   "DtEntropy", "DivVel", "Alpha", "DtAlpha",
                   # individual time steps: the bins, and what a sleeping particle's
-                  # neighbours read of it before it is next active (GSPH: its gradients)
+                  # neighbours read of it before it is next active (GSPH: its gradients;
+                  # IAD: its inverse moment matrix)
                   "TimeBin", "DhsmlDensityFactor", "CurlVel",
-                  "GradDensity", "GradPressure", "Shear",
+                  "GradDensity", "GradPressure", "Shear", "GradMatrix",
                   # CULLEN_DEHNEN: d(div v)/dt needs div v and the time of the last update
                   "VelGrad", "DivVelLast", "TimeLast")
-INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel")
+INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel", "GradMatrix")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
 # ... and the one that stops the run: every scheme here keeps the total energy to about
