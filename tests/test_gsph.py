@@ -175,6 +175,23 @@ def test_gsph_parameter_files(path, scene):
         read_params(full, {scene})
 
 
+@pytest.mark.parametrize("name", ["kh_gsph", "kh_mcnally_gsph"])
+def test_gsph_wendland_files_change_the_kernel_alone(name):
+    """kh/<name>_wendland.param is <name>.param with the Wendland C4 kernel and 50
+    neighbours, nothing else: docs/validation.md compares the two for the kernel's
+    effect on the mode (the cubic spline's interface stays pinned at a particle
+    spacing), so any other difference would spoil that comparison."""
+    full = os.path.join(ROOT, "kh", name + "_wendland.param")
+    with open(full) as f:
+        assert f.readline().startswith("% build: OPT += -DTWO_D_KH -DGSPH -DWENDLAND_C4 ")
+    options = {"TWO_D_KH", "GSPH"}
+    base = read_params(os.path.join(ROOT, "kh", name + ".param"), options)
+    wendland = read_params(full, options | {"WENDLAND_C4"})
+    changed = {k for k in set(base) | set(wendland) if base.get(k) != wendland.get(k)}
+    assert changed == {"Nngb", "OutputFileBase"}
+    assert wendland["Nngb"] == 50 and wendland["OutputFileBase"] == name + "_wendland"
+
+
 def test_slides_file_on_a_gsph_build_is_one_clear_line(build, tmp_path):
     write_param(str(tmp_path), "shocktube.param", **scene_params("shocktube/shocktube.param"))
     result = build(GSPH_1D).run("shocktube.param", str(tmp_path))

@@ -156,6 +156,13 @@ def test_restart_kh_gsph_bit_for_bit(build, tmp_path):
     assert_restart_identical(build("-DTWO_D_KH -DGSPH -DOMP=2"), tmp_path, values, 1, 3)
 
 
+def test_restart_kh_gsph_wendland_bit_for_bit(build, tmp_path):
+    values = scene_params("kh/kh_gsph_wendland.param", "GSPH WENDLAND_C4", Ngrid=32,
+                          MaxTime=0.3)
+    assert_restart_identical(build("-DTWO_D_KH -DGSPH -DWENDLAND_C4 -DOMP=2"), tmp_path,
+                             values, 1, 3)
+
+
 # Individual time steps: the bins come with the restart state (every output is a tick
 # where all steps end), and so do the fields a sleeping particle's neighbours read.
 INDIVIDUAL_CASES = {

@@ -26,6 +26,9 @@ TUBE = dict(SHOCKTUBE, Ngrid=8000, MaxTime=0.01, DtOutput=0.005)
 TUBE_GSPH = scene_params("shocktube/shock_gsph.param", "GSPH", Ngrid=8000, MaxTime=0.01,
                          DtOutput=0.005)
 KH_GSPH = scene_params("kh/kh_gsph.param", "GSPH", Ngrid=96, MaxTime=0.1, DtOutput=0.05)
+# 50 neighbours: Ngrid 80 (4800 particles) is above the serial threshold and cheaper
+KH_GSPH_WENDLAND = scene_params("kh/kh_gsph_wendland.param", "GSPH WENDLAND_C4", Ngrid=80,
+                                MaxTime=0.05, DtOutput=0.025)
 SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.004,
                           DtOutput=0.002)
 # individual time steps: the limiter's wake-up marks are written by several threads
@@ -41,6 +44,7 @@ CASES = {
     "3d-sedov-visc-ac": ("-DTHREE_D_SEDOV -DREDUCEVISC -DAC -DOMP=2", SEDOV),
     "1d-gsph": ("-DONE_D_SHOCKTUBE -DGSPH -DOMP=2", TUBE_GSPH),
     "2d-kh-gsph": ("-DTWO_D_KH -DGSPH -DOMP=2", KH_GSPH),
+    "2d-kh-gsph-wendland": ("-DTWO_D_KH -DGSPH -DWENDLAND_C4 -DOMP=2", KH_GSPH_WENDLAND),
     "3d-sedov-gsph": ("-DTHREE_D_SEDOV -DGSPH -DOMP=2", SEDOV_GSPH),
     "1d-individual": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
     "2d-kh-individual-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS -DOMP=2",
