@@ -75,7 +75,16 @@ OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"),
                # Godunov SPH, with the global step and with individual time steps
                ("GSPH", " -DGSPH"), ("GSPH IT", " -DGSPH -DINDIVIDUAL_TIMESTEPS"),
                # individual steps whose sleeping neighbours are refreshed at every step
-               ("plain IT+REFRESH", " -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS"))
+               ("plain IT+REFRESH", " -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS"),
+               # the KH options of docs/validation.md ("Towards the grid code"): a
+               # higher-order kernel, Cullen & Dehnen's switch, linear-exact gradients,
+               # and the best combination; GSPH with Wendland C4 at Nngb 50
+               ("REDUCEVISC+AC+WENDLAND_C6", " -DREDUCEVISC -DAC -DWENDLAND_C6"),
+               ("CULLEN_DEHNEN", " -DCULLEN_DEHNEN"),
+               ("CULLEN_DEHNEN+AC+WENDLAND_C4", " -DCULLEN_DEHNEN -DAC -DWENDLAND_C4"),
+               ("REDUCEVISC+AC+WENDLAND_C4+IAD", " -DREDUCEVISC -DAC -DWENDLAND_C4 -DIAD"),
+               ("CULLEN_DEHNEN+WENDLAND_C6+IAD", " -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD"),
+               ("GSPH+WENDLAND_C4", " -DGSPH -DWENDLAND_C4"))
 OPTION_NAMES = [name for name, _ in OPTION_SETS]
 # one colour per set of flags, shared by a set and its individual-step twin
 BASE_NAMES = [name for name in OPTION_NAMES if not name.endswith(" IT")]
@@ -95,7 +104,7 @@ SCENES = {
                              "REDUCEVISC+AC": "shock_ac", "plain IT": "shocktube_it",
                              "REDUCEVISC IT": "shock_variable_alpha_it",
                              "REDUCEVISC+AC IT": "shock_ac_it", "GSPH": "shock_gsph",
-                             "GSPH IT": "shock_gsph_it"},
+                             "GSPH IT": "shock_gsph_it", "CULLEN_DEHNEN": "shock_cd"},
                       ladder=(96, 200, 400, 800, 1600, 3200, 4000), quick=(96, 400, 1600),
                       # Ngrid 16000 is 10000 particles: more than PARALLEL_MIN, below
                       # which every loop runs serially
@@ -108,7 +117,12 @@ SCENES = {
                       "REDUCEVISC+AC+WENDLAND_C4": "kh_mcnally_wendland",
                       "plain IT": "kh_mcnally_it", "REDUCEVISC IT": "kh_mcnally2_it",
                       "REDUCEVISC+AC IT": "kh_mcnally3_it", "GSPH": "kh_mcnally_gsph",
-                      "GSPH IT": "kh_mcnally_gsph_it"},
+                      "GSPH IT": "kh_mcnally_gsph_it",
+                      "REDUCEVISC+AC+WENDLAND_C6": "kh_mcnally_c6",
+                      "CULLEN_DEHNEN+AC+WENDLAND_C4": "kh_mcnally_cd",
+                      "REDUCEVISC+AC+WENDLAND_C4+IAD": "kh_mcnally_iad",
+                      "CULLEN_DEHNEN+WENDLAND_C6+IAD": "kh_mcnally_best",
+                      "GSPH+WENDLAND_C4": "kh_mcnally_gsph_wendland"},
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),
     "sedov": dict(flag="THREE_D_SEDOV", folder="sedov",
@@ -354,17 +368,22 @@ def label_ticks(axis, limits):
     axis.set_minor_formatter(matplotlib.ticker.FuncFormatter(minor))
 
 
-def chart_lines(rows, x, y, xlabel, ylabel, title, out, meta, label_points=False):
+def chart_lines(rows, x, y, xlabel, ylabel, title, out, meta, label_points=False, levels=()):
     """A log-log chart with one line per option set of one run's rows, the run's date,
-    machine and command as its footnote; x and y map a row to a number."""
+    machine and command as its footnote; x and y map a row to a number; levels are
+    (y, label) drawn across the chart."""
     fig, ax = plt.subplots(figsize=(8.5, 5), layout="constrained")
+    for k, (level, label) in enumerate(levels):
+        ax.axhline(level, color="0.4", linestyle=(0, (1, 2 + 2 * k)), linewidth=1, label=label)
     for name in OPTION_NAMES:
         pts = [r for r in rows if r["options"] == name]
         if not pts:
             continue
         xs, ys = np.array([x(r) for r in pts]), np.array([y(r) for r in pts])
         # the individual-step set beside its global-step twin: same colour, dashed
-        colour = f"C{BASE_NAMES.index(name.removesuffix(' IT'))}"
+        # the dark shades of tab20 first, then the light ones
+        index = 2 * BASE_NAMES.index(name.removesuffix(' IT'))
+        colour = plt.cm.tab20(index % 20 + index // 20)
         ax.loglog(xs, ys, "o--" if name.endswith(" IT") else "o-", color=colour, label=name)
         for r, xv, yv in zip(pts, xs, ys) if label_points else ():
             ax.annotate(r["ngrid"], (xv, yv), textcoords="offset points", xytext=(4, 4),
@@ -389,7 +408,17 @@ def chart_error(scene, rows, meta):
                        f"CPU seconds (user + sys, {meta['threads']} thread(s))", label,
                        f"{scene}: error against cost (points labelled by Ngrid)",
                        os.path.join(RESULTS, f"{scene}_error_vs_cpu.png"), meta,
-                       label_points=True)
+                       label_points=True, levels=grid_code_levels() if scene == "kh" else ())
+
+
+def grid_code_levels():
+    """The KH error of the grid code's coarser columns of kh/kh_reference.txt against
+    its finest, as the SPH runs' error is measured: the accuracy of PyClaw at those
+    resolutions (its CPU seconds are not of this run: docs/validation.md)."""
+    ref = khmode.read_reference(KH_REFERENCE)
+    t_ref, m_ref = khmode.reference_curve(ref)
+    return [(khmode.reference_error(ref["t"], ref["M"][n], t_ref, m_ref),
+             f"PyClaw {n}^2 (kh_reference.txt)") for n in sorted(ref["M"])[:-1]]
 
 
 def chart_cost(scene, rows, meta):

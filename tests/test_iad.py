@@ -113,6 +113,11 @@ def conservation(folder, base):
 CONSERVATION_CASES = {
     "tube": (TUBE_IAD_OPT, dict(SHOCKTUBE, OutputFileBase="tube"), 1),
     "kh": (KH_IAD_OPT, dict(KH_IAD, OutputFileBase="kh"), 2),
+    # the best KH set: IAD with Cullen & Dehnen's switch and the Wendland C6 kernel
+    "kh-best": ("-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD -DOMP=2",
+                scene_params("kh/kh_mcnally_best.param",
+                             "TWO_D_KH CULLEN_DEHNEN WENDLAND_C6 IAD", OutputFileBase="kh",
+                             Ngrid=32, MaxTime=0.5, DtOutput=0.05), 2),
 }
 
 
@@ -126,7 +131,8 @@ def test_momentum_to_round_off_and_energy_to_the_time_step_error(build, tmp_path
     2.5 (4 for dt^2; measured 3.8 in the tube, 3.4 in KH).  Without that term the
     energy error does not fall with dt (tried: 1.11e-4 and 1.14e-4 in the tube at
     CourantFac 0.25 and 0.125).  Measured max |E/E0 - 1| at CourantFac 0.25: 1.0e-5
-    (tube, Ngrid 400, t = 0.1), 9.7e-6 (KH McNally, Ngrid 32, t = 0.5); bound 1e-4."""
+    (tube, Ngrid 400, t = 0.1), 9.7e-6 (KH McNally, Ngrid 32, t = 0.5), 1.7e-5 (the
+    best KH set, ratio 3.7); bound 1e-4."""
     opt, values, dim = CONSERVATION_CASES[case]
     errors = {}
     for courant in (0.25, 0.125):

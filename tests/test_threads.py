@@ -31,10 +31,12 @@ KH_GSPH_WENDLAND = scene_params("kh/kh_gsph_wendland.param", "GSPH WENDLAND_C4",
                                 MaxTime=0.05, DtOutput=0.025)
 SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.004,
                           DtOutput=0.002)
-# IAD: the moment matrix and the velocity gradient of the density pass, and the
-# neighbours' matrices in the force's blocks
-KH_IAD = scene_params("kh/kh_mcnally_iad.param", "TWO_D_KH REDUCEVISC AC WENDLAND_C4 IAD",
-                      OutputFileBase="kh", Ngrid=96, MaxTime=0.1, DtOutput=0.05)
+# the best KH set, CULLEN_DEHNEN + WENDLAND_C6 + IAD: the moment matrix and the velocity
+# gradient of the density pass, the neighbours' matrices in the force's blocks and the
+# switch's pass before the force (80 neighbours: Ngrid 80, 6400 particles, is above the
+# serial threshold)
+KH_BEST = scene_params("kh/kh_mcnally_best.param", "TWO_D_KH CULLEN_DEHNEN WENDLAND_C6 IAD",
+                       OutputFileBase="kh", Ngrid=80, MaxTime=0.04, DtOutput=0.02)
 # individual time steps: the limiter's wake-up marks are written by several threads
 # (an integer maximum), the rest is gather form as with the global step
 SEDOV_PLAIN = scene_params("sedov/sedov.param", OutputFileBase="sedov", Ngrid=17,
@@ -42,8 +44,6 @@ SEDOV_PLAIN = scene_params("sedov/sedov.param", OutputFileBase="sedov", Ngrid=17
 
 TUBE_CD = scene_params("shocktube/shock_cd.param", "CULLEN_DEHNEN", Ngrid=8000,
                       MaxTime=0.01, DtOutput=0.005)
-KH_CD = scene_params("kh/kh_mcnally_cd.param", "TWO_D_KH CULLEN_DEHNEN AC",
-                     OutputFileBase="kh", Ngrid=96, MaxTime=0.04, DtOutput=0.02)
 
 CASES = {
     "1d": ("-DONE_D_SHOCKTUBE -DOMP=2", TUBE),
@@ -62,14 +62,13 @@ CASES = {
     "3d-sedov-gsph-individual": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                                  SEDOV_GSPH),
     "1d-iad": ("-DONE_D_SHOCKTUBE -DIAD -DOMP=2", TUBE),
-    "2d-kh-iad": ("-DTWO_D_KH -DREDUCEVISC -DAC -DWENDLAND_C4 -DIAD -DOMP=2", KH_IAD),
+    "2d-kh-best": ("-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD -DOMP=2", KH_BEST),
     "1d-individual-iad": ("-DONE_D_SHOCKTUBE -DIAD -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
     "3d-sedov-individual-refresh": (
         "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2", SEDOV_PLAIN),
     # Cullen & Dehnen: the switch's pass before the force pass, and the velocity gradient
     "1d-cd-individual": ("-DONE_D_SHOCKTUBE -DCULLEN_DEHNEN -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                          TUBE_CD),
-    "2d-kh-cd-ac": ("-DTWO_D_KH -DCULLEN_DEHNEN -DAC -DWENDLAND_C4 -DOMP=2", KH_CD),
 }
 
 
