@@ -83,6 +83,7 @@ OPTION_SETS = (("plain", ""), ("REDUCEVISC", " -DREDUCEVISC"),
                ("CULLEN_DEHNEN", " -DCULLEN_DEHNEN"),
                ("CULLEN_DEHNEN+AC+WENDLAND_C4", " -DCULLEN_DEHNEN -DAC -DWENDLAND_C4"),
                ("REDUCEVISC+AC+WENDLAND_C4+IAD", " -DREDUCEVISC -DAC -DWENDLAND_C4 -DIAD"),
+               ("CULLEN_DEHNEN+WENDLAND_C4+IAD", " -DCULLEN_DEHNEN -DWENDLAND_C4 -DIAD"),
                ("CULLEN_DEHNEN+WENDLAND_C6+IAD", " -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD"),
                ("GSPH+WENDLAND_C4", " -DGSPH -DWENDLAND_C4"))
 OPTION_NAMES = [name for name, _ in OPTION_SETS]
@@ -121,7 +122,8 @@ SCENES = {
                       "REDUCEVISC+AC+WENDLAND_C6": "kh_mcnally_c6",
                       "CULLEN_DEHNEN+AC+WENDLAND_C4": "kh_mcnally_cd",
                       "REDUCEVISC+AC+WENDLAND_C4+IAD": "kh_mcnally_iad",
-                      "CULLEN_DEHNEN+WENDLAND_C6+IAD": "kh_mcnally_best",
+                      "CULLEN_DEHNEN+WENDLAND_C4+IAD": "kh_mcnally_best",
+                      "CULLEN_DEHNEN+WENDLAND_C6+IAD": "kh_mcnally_cd_iad_c6",
                       "GSPH+WENDLAND_C4": "kh_mcnally_gsph_wendland"},
                ladder=(32, 48, 64, 96, 128), quick=(32, 64), speedup=(128, {}),
                changes=dict(MaxTime=1.5, DtOutput=0.05)),

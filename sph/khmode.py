@@ -358,7 +358,7 @@ def plot_against_reference(labels, results, ref, out, errors=None, title=None):
     draw_reference(ax, ref)
     for k, (label, res) in enumerate(zip(labels, results)):
         err = (errors or {}).get(label)
-        text = label if err is None else f"{label} (error {err:.2f})"
+        text = label if err is None else f"{label} (error {err:.3f})"
         ax.plot(res["t"], res["M"], "o-", ms=3, color=f"C{k % 10}", label=text)
     ax.axvspan(*ERROR_WINDOW, color="0.9", zorder=0)
     ax.set(yscale="log", xlabel="t", ylabel="M",
