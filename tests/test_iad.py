@@ -113,10 +113,10 @@ def conservation(folder, base):
 CONSERVATION_CASES = {
     "tube": (TUBE_IAD_OPT, dict(SHOCKTUBE, OutputFileBase="tube"), 1),
     "kh": (KH_IAD_OPT, dict(KH_IAD, OutputFileBase="kh"), 2),
-    # the best KH set: IAD with Cullen & Dehnen's switch and the Wendland C4 kernel
-    "kh-best": ("-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C4 -DIAD -DOMP=2",
+    # the best KH set: IAD with Cullen & Dehnen's switch and the Wendland C6 kernel
+    "kh-best": ("-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD -DOMP=2",
                 scene_params("kh/kh_mcnally_best.param",
-                             "TWO_D_KH CULLEN_DEHNEN WENDLAND_C4 IAD", OutputFileBase="kh",
+                             "TWO_D_KH CULLEN_DEHNEN WENDLAND_C6 IAD", OutputFileBase="kh",
                              Ngrid=32, MaxTime=0.5, DtOutput=0.05), 2),
 }
 

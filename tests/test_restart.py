@@ -167,15 +167,15 @@ def test_restart_kh_gsph_bit_for_bit(build, tmp_path):
     assert_restart_identical(build("-DTWO_D_KH -DGSPH -DOMP=2"), tmp_path, values, 1, 3)
 
 
-KH_BEST = scene_params("kh/kh_mcnally_best.param", "TWO_D_KH CULLEN_DEHNEN WENDLAND_C4 IAD",
+KH_BEST = scene_params("kh/kh_mcnally_best.param", "TWO_D_KH CULLEN_DEHNEN WENDLAND_C6 IAD",
                        Ngrid=32, MaxTime=0.3, DtOutput=0.1)
 
 
 def test_restart_kh_best_bit_for_bit(build, tmp_path):
-    """The best KH set, CULLEN_DEHNEN + WENDLAND_C4 + IAD: with the global step the
+    """The best KH set, CULLEN_DEHNEN + WENDLAND_C6 + IAD: with the global step the
     density pass gives every particle its moment matrix before the force, so the
     restart state needs none; the switch's alpha, last div v and its time come with it."""
-    opt = "-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C4 -DIAD -DOMP=2"
+    opt = "-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD -DOMP=2"
     assert_restart_identical(build(opt), tmp_path, KH_BEST, 1, 3)
 
 

@@ -31,11 +31,11 @@ KH_GSPH_WENDLAND = scene_params("kh/kh_gsph_wendland.param", "GSPH WENDLAND_C4",
                                 MaxTime=0.05, DtOutput=0.025)
 SEDOV_GSPH = scene_params("sedov/sedov_gsph.param", "GSPH", Ngrid=17, MaxTime=0.004,
                           DtOutput=0.002)
-# the best KH set, CULLEN_DEHNEN + WENDLAND_C4 + IAD: the moment matrix and the velocity
+# the best KH set, CULLEN_DEHNEN + WENDLAND_C6 + IAD: the moment matrix and the velocity
 # gradient of the density pass, the neighbours' matrices in the force's blocks and the
 # switch's pass before the force (Ngrid 80, 6400 particles, is above the
 # serial threshold)
-KH_BEST = scene_params("kh/kh_mcnally_best.param", "TWO_D_KH CULLEN_DEHNEN WENDLAND_C4 IAD",
+KH_BEST = scene_params("kh/kh_mcnally_best.param", "TWO_D_KH CULLEN_DEHNEN WENDLAND_C6 IAD",
                        OutputFileBase="kh", Ngrid=80, MaxTime=0.04, DtOutput=0.02)
 # individual time steps: the limiter's wake-up marks are written by several threads
 # (an integer maximum), the rest is gather form as with the global step
@@ -62,7 +62,7 @@ CASES = {
     "3d-sedov-gsph-individual": ("-DTHREE_D_SEDOV -DGSPH -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                                  SEDOV_GSPH),
     "1d-iad": ("-DONE_D_SHOCKTUBE -DIAD -DOMP=2", TUBE),
-    "2d-kh-best": ("-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C4 -DIAD -DOMP=2", KH_BEST),
+    "2d-kh-best": ("-DTWO_D_KH -DCULLEN_DEHNEN -DWENDLAND_C6 -DIAD -DOMP=2", KH_BEST),
     "1d-individual-iad": ("-DONE_D_SHOCKTUBE -DIAD -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
     "3d-sedov-individual-refresh": (
         "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS -DOMP=2", SEDOV_PLAIN),
