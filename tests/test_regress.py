@@ -54,10 +54,13 @@ def test_every_option_set_with_parameter_files_has_references():
     assert len(folders) == len(regress.all_option_sets())
     assert {"ONE_D_SHOCKTUBE", "ONE_D_SHOCKTUBE+REDUCEVISC", "ONE_D_SHOCKTUBE+REDUCEVISC+AC",
             "TWO_D_KH+PERIODIC=1.0", "THREE_D_SEDOV"} <= set(folders)
-    size = sum(os.path.getsize(os.path.join(regress.REFERENCES, folder, name))
-               for folder in folders for name in os.listdir(
-                   os.path.join(regress.REFERENCES, folder)))
-    assert size < 600_000  # small enough to keep in the repository
+    # small enough to keep in the repository, per option set since every new option
+    # adds one: the short runs keep a snapshot or two of a few hundred particles
+    # (2026-12-18: 13-50 kB a set, the largest the KH sets with three files)
+    for folder in folders:
+        path = os.path.join(regress.REFERENCES, folder)
+        size = sum(os.path.getsize(os.path.join(path, name)) for name in os.listdir(path))
+        assert size < 64_000, (folder, size)
 
 
 def test_main_same_bits_exit_status_0(capsys):
