@@ -68,6 +68,7 @@ static void sum_neighbours(const struct density_input *in, int i,
         sum_w += pj->Mass * w;
         dg -= pj->Mass * dw * u * hinv;
         sum_dh += pj->Mass * (DIM * w + u * dw);
+#ifndef LINEAR_GRADIENTS /* which gives div v and curl v itself (set_linear_gradients) */
         /* w'(0) = 0, so i itself (r = 0) adds nothing; the max only avoids 0/0 */
         double dx[DIM], dv[DIM], fac = pj->Mass * dw / MAX(r[k], DBL_MIN), vdotx = 0.0;
         for (int d = 0; d < DIM; d++) {
@@ -83,6 +84,7 @@ static void sum_neighbours(const struct density_input *in, int i,
         curl[1] += fac * (dx[2] * dv[0] - dx[0] * dv[2]);
         curl[2] += fac * (dx[0] * dv[1] - dx[1] * dv[0]);
 #endif
+#endif /* LINEAR_GRADIENTS */
     }
     s->w = sum_w;
     s->dg = dg;
@@ -193,7 +195,8 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     return -1;
 }
 
-/* Density, grad-h factor, div v and |curl v| of particle i from the sums at its h:
+/* Density, grad-h factor, div v and |curl v| of particle i from the sums at its h
+ * (with LINEAR_GRADIENTS div v and curl v come from set_linear_gradients instead):
  * W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',  dW/dh = -sigma h^-(D+1) (D w + u w'). */
 static void set_density(struct particle *pi, const struct neighbour_sums *s)
 {
@@ -201,8 +204,10 @@ static void set_density(struct particle *pi, const struct neighbour_sums *s)
     double rho = norm * s->w, drho_dh = -dnorm * s->dh;
     pi->Density = rho;
     pi->DhsmlDensityFactor = 1.0 / (1.0 + h * drho_dh / (DIM * rho));
+#ifndef LINEAR_GRADIENTS
     pi->DivVel = dnorm * s->div / rho;
     pi->CurlVel = dnorm * s->curl / rho;
+#endif
 }
 
 #ifdef LINEAR_GRADIENTS

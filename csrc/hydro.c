@@ -258,11 +258,9 @@ static inline double alpha_rate(const struct particle *p, const struct params *p
  * S the traceless symmetric part of the velocity gradient (without their (1 - R)^4
  * factor): 1 in pure compression, 0 in pure shear, where the Balsara switch needs a
  * curl larger than the noise of div v. */
-static double shear_limiter(const double g[DIM * DIM])
+static double shear_limiter(const double g[DIM * DIM], double div)
 {
-    double div = 0.0, shear = 0.0;
-    for (int a = 0; a < DIM; a++)
-        div += g[a * DIM + a];
+    double shear = 0.0;
     for (int a = 0; a < DIM; a++)
         for (int b = 0; b < DIM; b++) {
             double s = 0.5 * (g[a * DIM + b] + g[b * DIM + a]) - (a == b ? div / DIM : 0.0);
@@ -279,10 +277,10 @@ static double shear_limiter(const double g[DIM * DIM])
  * spline's support); alpha jumps up to alpha_loc, or decays towards max(alpha_loc,
  * MinAlpha) as exp(-elapsed/tau), tau = ViscDecayLength h / c. */
 static double cullen_dehnen_alpha(const struct particle *p, const struct params *par,
-                                  double div, double elapsed)
+                                  double elapsed)
 {
-    double rate = (div - p->DivVelLast) / elapsed, h2 = p->Hsml * p->Hsml;
-    double a = shear_limiter(p->VelGrad) * MAX(0.0, -rate), c2 = p->SoundSpeed * p->SoundSpeed;
+    double rate = (p->DivVel - p->DivVelLast) / elapsed, h2 = p->Hsml * p->Hsml;
+    double a = shear_limiter(p->VelGrad, p->DivVel) * MAX(0.0, -rate), c2 = p->SoundSpeed * p->SoundSpeed;
     double alpha_loc = a > 0.0 ? par->ArtBulkViscConst * h2 * a / (c2 + h2 * a) : 0.0;
     if (alpha_loc >= p->Alpha)
         return alpha_loc;
@@ -294,8 +292,8 @@ static double cullen_dehnen_alpha(const struct particle *p, const struct params 
 }
 
 /* The switch of the particles of the present update, from their density pass's
- * velocity gradient, before the force pass reads their alpha; `first` (the start's
- * forces) only records div v and the time. */
+ * velocity gradient (div v its trace, density.c), before the force pass reads their
+ * alpha; `first` (the start's forces) only records div v and the time. */
 void update_viscosity_switch(struct particle *P, int npart, const struct params *par,
                              const struct tree *t, double time, int first)
 {
@@ -306,13 +304,10 @@ void update_viscosity_switch(struct particle *P, int npart, const struct params 
         struct particle *p = &P[i];
         if (!is_marked(marks, i))
             continue;
-        double div = 0.0;
-        for (int a = 0; a < DIM; a++)
-            div += p->VelGrad[a * DIM + a];
         double elapsed = time - p->TimeLast;
         if (!first && elapsed > 0.0)
-            p->Alpha = cullen_dehnen_alpha(p, par, div, elapsed);
-        p->DivVelLast = div;
+            p->Alpha = cullen_dehnen_alpha(p, par, elapsed);
+        p->DivVelLast = p->DivVel;
         p->TimeLast = time;
     }
 }

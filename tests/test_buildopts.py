@@ -269,23 +269,26 @@ def test_changing_opt_rebuilds(tmp_path):
     assert "REDUCEVISC" not in options[1].split()  # not the stale first build
 
 
-def test_refresh_sleepers_needs_individual_timesteps():
-    """-DREFRESH_SLEEPERS refreshes what individual steps leave asleep: without
-    -DINDIVIDUAL_TIMESTEPS it is refused, naming both Makefile lines."""
-    assert "REFRESH_SLEEPERS" in parse_opt("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS")
+# (what the flag is refused without or with, a build it takes, one it refuses)
+PAIRED_FLAGS = {
+    # REFRESH_SLEEPERS refreshes what individual steps leave asleep
+    "refresh-needs-individual": ("INDIVIDUAL_TIMESTEPS", "REFRESH_SLEEPERS",
+                                 "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DREFRESH_SLEEPERS",
+                                 "-DTHREE_D_SEDOV -DREFRESH_SLEEPERS"),
+    # WENDLAND_C4 and WENDLAND_C6 each choose the kernel: one build has one
+    "one-kernel": ("WENDLAND_C4", "WENDLAND_C6", "-DTWO_D_KH -DWENDLAND_C6",
+                   "-DTWO_D_KH -DWENDLAND_C4 -DWENDLAND_C6"),
+}
+
+
+@pytest.mark.parametrize("case", list(PAIRED_FLAGS))
+def test_a_flag_refused_without_or_with_another_names_both_lines(case):
+    first, second, taken, refused = PAIRED_FLAGS[case]
+    assert second in parse_opt(taken)
     with pytest.raises(OptError) as info:
-        parse_opt("-DTHREE_D_SEDOV -DREFRESH_SLEEPERS")
+        parse_opt(refused)
     message = str(info.value)
-    assert "'OPT += -DINDIVIDUAL_TIMESTEPS'" in message and "'OPT += -DREFRESH_SLEEPERS'" in message
-
-
-def test_two_kernels_are_refused():
-    """-DWENDLAND_C4 and -DWENDLAND_C6 each choose the kernel: one build has one."""
-    assert "WENDLAND_C6" in parse_opt("-DTWO_D_KH -DWENDLAND_C6")
-    with pytest.raises(OptError) as err:
-        parse_opt("-DTWO_D_KH -DWENDLAND_C4 -DWENDLAND_C6")
-    message = str(err.value)
-    assert "'OPT += -DWENDLAND_C4'" in message and "'OPT += -DWENDLAND_C6'" in message
+    assert f"'OPT += -D{first}'" in message and f"'OPT += -D{second}'" in message
 
 
 def test_iad_does_not_combine_with_gsph():
