@@ -44,6 +44,29 @@ def test_format_table_matches_savetxt(build):
     assert module.format_table(np.empty((0, 13))) == b""
 
 
+def hard_roundings(count, seed=5):
+    """Doubles of the formatter's own exact range (csrc/output.c: 1e-44 < |x| < 2^52)
+    where a 17-digit rounding goes wrong first: the nearest doubles to decimal ties
+    (18 digits ending in 5) and their neighbours, powers of ten and the doubles just
+    around them, exact halves and powers of two."""
+    rng = np.random.default_rng(seed)
+    digits = rng.integers(10**17, 10**18, count) // 10 * 10 + 5
+    ties = np.array([float(f"{d}e{e}") for d, e in zip(digits, rng.integers(-62, 0, count))])
+    tens = 10.0 ** np.arange(-47, 18)
+    steps = np.arange(1, 40)[:, None] * np.spacing(tens)
+    return np.concatenate([ties, np.nextafter(ties, np.inf), np.nextafter(ties, -np.inf),
+                           -ties, tens, (tens + steps).ravel(), (tens - steps / 2).ravel(),
+                           np.arange(64) * 0.5, 2.0 ** -np.arange(200),
+                           2.0 ** np.arange(60) - 1])
+
+
+def test_format_rounds_as_printf_where_it_does_not_call_it(build):
+    module = build(OPT).module()
+    values = hard_roundings(6000)
+    table = values[: values.size // 4 * 4].reshape(-1, 4)
+    assert module.format_table(table) == savetxt_bytes(table)
+
+
 def test_format_table_same_for_one_and_two_threads(build, tmp_path):
     table = awkward_table(20000, 7)
     np.save(tmp_path / "table.npy", table)
