@@ -128,8 +128,10 @@ def uses_ymm_registers(variant):
 def test_wider_vectors_give_the_same_bits(build, tmp_path, monkeypatch, case):
     opt, params = CASES[case]
     default = build(opt)
-    monkeypatch.setenv("CFLAGS", "-march=native")  # setuptools appends it to its flags
-    native = Build(opt, base=os.path.join(ROOT, "tests", ".builds", "march-native")).ensure()
+    # setuptools appends CFLAGS to its flags; on some CPUs (AMD Zen 1) gcc's native
+    # tuning prefers 128-bit vectors, so the width is asked for as well
+    monkeypatch.setenv("CFLAGS", "-march=native -mprefer-vector-width=256")
+    native = Build(opt, base=os.path.join(ROOT, "tests", ".builds", "march-native-256")).ensure()
     if shutil.which("objdump"):  # the flag arrived: the native build uses AVX registers
         assert uses_ymm_registers(native) and not uses_ymm_registers(default)
     plain = run_outputs(default, str(tmp_path / "sse2"), params, 2)
