@@ -336,15 +336,6 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
     return n > cap;
 }
 
-static void pack_density_input(struct density_input *in, const struct particle *p)
-{
-    for (int d = 0; d < DIM; d++) {
-        in->Pos[d] = p->Pos[d];
-        in->VelPred[d] = p->VelPred[d];
-    }
-    in->Mass = p->Mass;
-}
-
 /* Room for the gather lists of the force pass; returns 0, or -1 when out of memory. */
 static int reserve_gather_lists(struct tree *t, const struct params *par)
 {
@@ -485,15 +476,18 @@ int compute_density(struct particle *P, int npart, const struct params *par,
     reduction(min : failed) reduction(| : nomem, overflow)
     {
         struct ngb_work *w = ngb_thread_work(t);
+        if (!t->density_packed) {
 #pragma omp for schedule(static)
-        for (int i = 0; i < npart; i++)
-            pack_density_input(&t->density[i], &P[i]);
+            for (int i = 0; i < npart; i++)
+                pack_density_input(&t->density[i], &P[i]);
+        }
         density_of_marked(P, par, t, active_marks(t), w, &failed, &nomem, &overflow);
 #ifdef REFRESH_SLEEPERS
         refresh_halo(P, par, t, w, &failed, &nomem);
         prune_sleeping_lists(t, P);
 #endif
     }
+    t->density_packed = 0; /* the force pass packs its own input there */
     tree_update_hmax(t, P); /* the converged h, for the transpose and the force walk */
     if (nomem || prepare_force_lists(t, overflow)) {
         err->code = RUN_NO_MEMORY;

@@ -85,17 +85,49 @@ static inline int collapsed(const struct run_state *s, long long bin)
     return bin > TIMEBIN_MAX || bin_time(s, bin) < s->DtMin;
 }
 
-/* The spread lo..hi of the bins and the shortest step; or the stop of a collapsed
- * step, of particle P[bad] (none when bad == npart). */
-static int note_bins(struct run_state *s, const struct particle *P, int npart,
-                     const struct params *par, long long lo, long long hi, int bad)
+/* The next tick at which a step ends: a step of bin b began at a multiple of its
+ * length, so the one running now ends at the first multiple after now. */
+static long long next_step_end(const struct run_state *s)
 {
-    if (bad < npart)
+    long long next = TIMEBASE;
+    for (int b = 0; b <= TIMEBIN_MAX; b++)
+        if (s->BinCount[b])
+            next = MIN(next, (s->TiCurrent / bin_ticks(b) + 1) * bin_ticks(b));
+    return next;
+}
+
+/* The spread of the bins and the shortest step, from the bins' counts; or the stop
+ * of a collapsed step, of the first particle (in tree order) in a collapsed bin. */
+static int note_bins(struct run_state *s, const struct particle *P, int npart,
+                     const struct params *par)
+{
+    int lo = TIMEBIN_MAX + 1, hi = 0;
+    for (int b = 0; b <= TIMEBIN_MAX + 1; b++)
+        if (s->BinCount[b]) {
+            lo = MIN(lo, b);
+            hi = b;
+        }
+    if (collapsed(s, hi)) { /* a longer bin collapses only if a shorter one does */
+        int bad = 0;
+        while (!collapsed(s, P[bad].TimeBin))
+            bad++;
         return fail_collapse(s, particle_timestep(&P[bad], par));
-    s->MinBin = (int)lo;
-    s->MaxBin = (int)hi;
+    }
+    s->MinBin = lo;
+    s->MaxBin = hi;
     s->Dt = bin_time(s, hi);
     return 0;
+}
+
+/* The bins' counts from every particle's bin; a bin out of range (a damaged restart
+ * file) counts in TIMEBIN_MAX + 1, where it stops the run as a collapse. */
+static void count_bins(struct run_state *s, const struct particle *P, int npart)
+{
+    memset(s->BinCount, 0, sizeof(s->BinCount));
+    for (int i = 0; i < npart; i++) {
+        long long b = P[i].TimeBin;
+        s->BinCount[b >= 0 && b <= TIMEBIN_MAX ? b : TIMEBIN_MAX + 1]++;
+    }
 }
 
 /* At the start, every particle begins a step in the bin its criterion and the
@@ -107,18 +139,12 @@ int begin_first_steps(struct run_state *s, struct particle *P, int npart,
     set_interval(s, s->Time, par->DtOutput);
     s->TiCurrent = TIMEBASE;
     s->Woken = 0;
-    long long lo = TIMEBIN_MAX + 1, hi = 0;
-    int bad = npart;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
-    reduction(min : lo, bad) reduction(max : hi) schedule(static)
-    for (int i = 0; i < npart; i++) {
+    schedule(static)
+    for (int i = 0; i < npart; i++)
         begin_step(s, &P[i], next_bin(&P[i], par, s->tree.wake_bin[i]));
-        lo = MIN(lo, P[i].TimeBin);
-        hi = MAX(hi, P[i].TimeBin);
-        if (collapsed(s, P[i].TimeBin) && i < bad)
-            bad = i;
-    }
-    return note_bins(s, P, npart, par, lo, hi, bad);
+    count_bins(s, P, npart);
+    return note_bins(s, P, npart, par);
 }
 
 /* A restart begins at an output, where every step ends: the bins come with the state. */
@@ -128,13 +154,16 @@ void resume_timeline(struct run_state *s, struct particle *P, int npart)
     s->TiCurrent = TIMEBASE;
     s->NActive = 0;
     s->Woken = 0;
+    for (int i = 0; i < npart; i++)
+        P[i].TiBegin = TIMEBASE;
+    count_bins(s, P, npart);
     s->MinBin = TIMEBIN_MAX;
     s->MaxBin = 0;
-    for (int i = 0; i < npart; i++) {
-        P[i].TiBegin = TIMEBASE;
-        s->MinBin = MIN(s->MinBin, (int)P[i].TimeBin);
-        s->MaxBin = MAX(s->MaxBin, (int)P[i].TimeBin);
-    }
+    for (int b = 0; b <= TIMEBIN_MAX + 1; b++)
+        if (s->BinCount[b]) {
+            s->MinBin = MIN(s->MinBin, b);
+            s->MaxBin = b;
+        }
 }
 
 /* A new output interval, ticks 0 .. TIMEBASE up to t_end; every step begins at its
@@ -163,14 +192,11 @@ static inline void open_step(const struct run_state *s, struct particle *p,
 static void open_steps(struct run_state *s, struct particle *P, int npart,
                        const struct params *par)
 {
-    long long next = TIMEBASE;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
-    reduction(min : next) schedule(static)
-    for (int i = 0; i < npart; i++) {
+    schedule(static)
+    for (int i = 0; i < npart; i++)
         open_step(s, &P[i], par);
-        next = MIN(next, P[i].TiBegin + bin_ticks(P[i].TimeBin));
-    }
-    s->TiNext = next;
+    s->TiNext = next_step_end(s);
 }
 
 /* Every particle drifted to tick `next`, so that an active particle sees each
@@ -179,7 +205,9 @@ static void open_steps(struct run_state *s, struct particle *P, int npart,
  * rho ~ exp(-div v t) (GADGET-2's predict.c), and, if an active particle reads it,
  * its pressure and sound speed from that after the density pass (compute_eos); its
  * wake_bin and its mark as a neighbour of an active one (sph.h: is_current), like
- * everyone's, start again from 0. */
+ * everyone's, start again from 0.  The tree's positions and h (store_xh, for its
+ * refit) and the density pass's input (sph.h: density_packed) are written on the
+ * way, which saves those a sweep over all particles. */
 static int drift_to(struct run_state *s, struct particle *P, int npart,
                     const struct params *par, long long next)
 {
@@ -187,8 +215,9 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
     unsigned char *active = s->tree.active;
     unsigned char *needed = s->tree.needed;
     int *wake_bin = s->tree.wake_bin, n = 0;
+    struct density_input *in = s->tree.density;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, next, dt, active, wake_bin, needed) reduction(+ : n) \
+    shared(s, P, npart, par, next, dt, active, wake_bin, needed, in) reduction(+ : n) \
     schedule(static)
     for (int i = 0; i < npart; i++) {
         struct particle *p = &P[i];
@@ -199,9 +228,12 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
         needed[i] = 0;
         active[i] = p->TiBegin + step == next;
         n += active[i];
-        if (!active[i])
+        if (!active[i] && p->DivVel != 0.0)
             p->Density *= exp(-p->DivVel * dt);
+        store_xh(&s->tree, i, p);
+        pack_density_input(&in[i], p);
     }
+    s->tree.density_packed = 1;
     return n;
 }
 
@@ -210,7 +242,7 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
 static int update_tree(struct run_state *s, struct particle *P, int npart)
 {
     if (s->UpdatesSinceBuild < (long long)(REBUILD_AFTER_UPDATES * npart)) {
-        tree_refit(&s->tree, P);
+        tree_refit(&s->tree);
         return 0;
     }
     s->UpdatesSinceBuild = 0;
@@ -229,48 +261,54 @@ static int update_tree(struct run_state *s, struct particle *P, int npart)
  * the limiter asks for.  (Giving the woken particles density and force now instead,
  * and the second half kick with them, was tried: in the Sedov blast at 32^3 it took
  * 50% more updates, the wake-ups cascading, for the same energy error, 1.4e-3.)
- * In the same pass: the spread of the bins, the health of every particle, and,
- * unless an output interval ends now, the first half kick of the steps that begin
- * (open_step) and the next tick at which a step ends; returns 0, or -1 when the run
- * must stop. */
+ * In the same pass: the health of these particles (a sleeping one was checked when
+ * its step began, and its drift keeps it finite, its density and entropy positive),
+ * the bins' counts, and, unless an output interval ends now, the first half kick of
+ * the steps that begin (open_step).  Only the particles whose step ends or that an
+ * active neighbour marked (wake_bin > 0) are read, not all: the next tick and the
+ * spread of the bins come from the counts.  Returns 0, or -1 when the run must stop. */
 static int close_steps(struct run_state *s, struct particle *P, int npart,
                        const struct params *par)
 {
     const unsigned char *active = s->tree.active;
     const int *wake_bin = s->tree.wake_bin;
-    long long lo = TIMEBIN_MAX + 1, hi = 0, woken = 0, next = TIMEBASE;
-    int collapse = npart, sick = npart, opening = s->TiCurrent < TIMEBASE;
+    int moved[TIMEBIN_MAX + 2] = {0}; /* change of each bin's count */
+    long long woken = 0;
+    int sick = npart, opening = s->TiCurrent < TIMEBASE;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, active, wake_bin, opening) reduction(+ : woken) \
-    reduction(min : lo, collapse, sick, next) reduction(max : hi) schedule(static)
+    shared(s, P, npart, par, active, wake_bin, opening) \
+    reduction(+ : woken, moved[:TIMEBIN_MAX + 2]) reduction(min : sick) schedule(static)
     for (int i = 0; i < npart; i++) {
+        if (!active[i] && wake_bin[i] <= 0)
+            continue; /* asleep, and no neighbour's step ended near it */
         struct particle *p = &P[i];
+        int bin = p->TimeBin;
         if (active[i]) {
-            kick_particle(p, par, 0.5 * bin_time(s, p->TimeBin));
+            kick_particle(p, par, 0.5 * bin_time(s, bin));
             synchronise_particle(p);
             begin_step(s, p, next_bin(p, par, wake_bin[i]));
-        } else if (wake_bin[i] > p->TimeBin) {
+        } else if (wake_bin[i] > bin) {
             double elapsed = tick_time(s, (double)(s->TiCurrent - p->TiBegin));
-            kick_particle(p, par, elapsed - 0.5 * bin_time(s, p->TimeBin));
+            kick_particle(p, par, elapsed - 0.5 * bin_time(s, bin));
             synchronise_particle(p);
             begin_step(s, p, wake_bin[i]);
             woken++;
+        } else {
+            continue;
         }
-        lo = MIN(lo, p->TimeBin);
-        hi = MAX(hi, p->TimeBin);
-        if (collapsed(s, p->TimeBin) && i < collapse)
-            collapse = i;
+        moved[bin]--;
+        moved[p->TimeBin]++;
         if (!healthy(p) && i < sick)
             sick = i;
         if (opening)
             open_step(s, p, par);
-        next = MIN(next, p->TiBegin + bin_ticks(p->TimeBin));
     }
     s->Woken += woken;
-    s->TiNext = next;
+    for (int b = 0; b <= TIMEBIN_MAX + 1; b++)
+        s->BinCount[b] += moved[b];
+    s->TiNext = next_step_end(s);
     /* a NaN or a negative entropy also collapses the step: name the cause first */
-    return report_unhealthy(s, P, npart, sick) ||
-           note_bins(s, P, npart, par, lo, hi, collapse);
+    return report_unhealthy(s, P, npart, sick) || note_bins(s, P, npart, par);
 }
 
 /* From one output to the next (or until max_seconds have passed), a tick at a time. */

@@ -254,6 +254,15 @@ struct density_input {
     double Mass;
 };
 
+static inline void pack_density_input(struct density_input *in, const struct particle *p)
+{
+    for (int d = 0; d < DIM; d++) {
+        in->Pos[d] = p->Pos[d];
+        in->VelPred[d] = p->VelPred[d];
+    }
+    in->Mass = p->Mass;
+}
+
 /* What the force loop reads of a particle, packed in tree order so that the
  * neighbours of a particle are a few cache lines, with the per-particle divisions
  * done once (hydro.c, gsph.h). */
@@ -326,7 +335,7 @@ struct tree {
     int njobs, maxjobs;
     int *final; /* final index of each top node */
     int final_cap;
-    double *xh;  /* positions and h in tree order, as DIM + 1 arrays (see tree.c) */
+    double *xh;  /* positions and h in tree order, as DIM + 1 arrays (XH, store_xh) */
     int *order;  /* scratch: particle permutation */
     int npart;
     struct ngb_work *work; /* one per thread */
@@ -348,6 +357,9 @@ struct tree {
      * tree_build, the density loop's input, the force loop's input */
     struct density_input *density;
     struct hydro_input *hydro; /* the same memory as density */
+    int density_packed; /* density holds every particle's input already: the drift of
+                           the individual steps packs it as it passes (tree_build and
+                           the force pass's packing overwrite it) */
 #ifdef INDIVIDUAL_TIMESTEPS
     unsigned char *active; /* particles whose step ends now: density and force for them */
     int *wake_bin; /* the least bin the limiter allows each particle's next step: a
@@ -366,6 +378,18 @@ struct tree {
     int *nsleeping;
 #endif
 };
+
+/* t->xh holds, in tree order, DIM arrays of coordinates and one of h (SoA), which the
+ * neighbour search reads: coordinate d of particle j is xh[d * npart + j], its h is
+ * xh[DIM * npart + j]. */
+#define XH(t, d, j) ((t)->xh[(size_t)(d) * (t)->npart + (j)])
+
+static inline void store_xh(struct tree *t, int i, const struct particle *p)
+{
+    for (int d = 0; d < DIM; d++)
+        XH(t, d, i) = p->Pos[d];
+    XH(t, DIM, i) = p->Hsml;
+}
 
 /* The rows of the force lists: every particle with the global step, the active ones
  * with individual steps.  row_particle(t, k) is row k's particle, row_of(t, i) the
@@ -460,7 +484,7 @@ void tree_free(struct tree *t);
 int tree_build(struct tree *t, struct particle *P, int npart);
 void marked_bounds(const struct tree *t, const unsigned char *marks, const struct node *group,
                    double centre[DIM], double half[DIM], double *hmax);
-void tree_refit(struct tree *t, const struct particle *P);
+void tree_refit(struct tree *t);
 void tree_update_hmax(struct tree *t, const struct particle *P);
 #ifdef INDIVIDUAL_TIMESTEPS
 void tree_list_active(struct tree *t);
@@ -543,6 +567,7 @@ struct run_state {
     int NActive;                  /* particles updated in the last step */
     long long Woken;              /* particles the limiter woke, since the start */
     int MinBin, MaxBin;           /* the spread of the time bins */
+    int BinCount[TIMEBIN_MAX + 2]; /* particles in each bin (TIMEBIN_MAX + 1: none fits) */
 #endif
     struct tree tree;
     struct run_error err;

@@ -27,9 +27,6 @@
 
 #define LEAF_SIZE 12   /* particles per leaf: the unit of the per-particle box test */
 #define GROUP_SIZE 16 /* particles per group: the unit of one tree walk */
-/* t->xh holds, in tree order, DIM arrays of coordinates and one of h (SoA):
- * coordinate d of particle j is xh[d * npart + j], its h is xh[DIM * npart + j]. */
-#define XH(t, d, j) ((t)->xh[(size_t)(d) * (t)->npart + (j)])
 #define MAX_DEPTH 60
 #define NCHILD (1 << DIM)
 /* The packed inputs of the density and force loops share one buffer (each is dead
@@ -388,11 +385,8 @@ static void reorder_particles(struct tree *t, struct particle *P, int npart)
             for (int i = 0; i < npart; i++) {
                 if (order[i] != i)
                     memcpy((char *)&P[i] + first, slab + (size_t)i * SLAB_SIZE, len);
-                if (last) {
-                    for (int d = 0; d < DIM; d++)
-                        XH(t, d, i) = P[i].Pos[d];
-                    XH(t, DIM, i) = P[i].Hsml;
-                }
+                if (last)
+                    store_xh(t, i, &P[i]);
             }
         }
     }
@@ -427,6 +421,7 @@ int tree_build(struct tree *t, struct particle *P, int npart)
         return -1;
 
     reorder_particles(t, P, npart);
+    t->density_packed = 0; /* the reordering used that buffer */
     return 0;
 }
 
@@ -450,28 +445,21 @@ static void children_bounds(struct node *nodes, int k)
     nodes[k].hmax = hmax;
 }
 
-/* The tree's boxes and hmax brought to the particles' present positions and h, its
- * structure and the particles' order kept: what individual time steps do between
- * rebuilds, since a rebuild at every step would cost more than the few active
- * particles' density and force.  Leaves from their particles in parallel, then the
- * other nodes from their children, children before parents (backwards in preorder). */
-void tree_refit(struct tree *t, const struct particle *P)
+/* The tree's boxes and hmax brought to the particles' present positions and h, which
+ * the drift of the individual steps has stored in t->xh (store_xh), its structure and
+ * the particles' order kept: what individual time steps do between rebuilds, since a
+ * rebuild at every step would cost more than the few active particles' density and
+ * force.  Leaves in parallel, then the other nodes from their children, children
+ * before parents (backwards in preorder). */
+void tree_refit(struct tree *t)
 {
     struct node *nodes = t->nodes;
-    int npart = t->npart, nnodes = t->nnodes;
-#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, nodes, npart, nnodes)
-    {
-#pragma omp for schedule(static)
-        for (int i = 0; i < npart; i++) {
-            for (int d = 0; d < DIM; d++)
-                XH(t, d, i) = P[i].Pos[d];
-            XH(t, DIM, i) = P[i].Hsml;
-        }
-#pragma omp for schedule(static)
-        for (int k = 0; k < nnodes; k++)
-            if (nodes[k].leaf)
-                xh_bounds(t, NULL, &nodes[k], &nodes[k]);
-    }
+    int nnodes = t->nnodes;
+#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
+    schedule(static)
+    for (int k = 0; k < nnodes; k++)
+        if (nodes[k].leaf)
+            xh_bounds(t, NULL, &nodes[k], &nodes[k]);
     for (int k = nnodes - 1; k >= 0; k--)
         if (!nodes[k].leaf)
             children_bounds(nodes, k);
