@@ -76,8 +76,7 @@ inline void drift_particle(struct particle *p, const struct params *par, double 
         p->VelPred[d] = p->Vel[d] + p->Acc[d] * tau;
     }
     p->EntropyPred = p->Entropy + p->DtEntropy * tau;
-    if (p->DivVel != 0.0) /* exp(0) = 1: gas at rest skips the exponential */
-        p->Hsml *= exp(p->DivVel * dt / DIM);
+    p->Hsml *= exp(p->DivVel * dt / DIM);
 #ifdef REDUCEVISC
     p->AlphaPred = clamp_alpha(p->Alpha + p->DtAlpha * tau, par);
 #else

@@ -228,7 +228,7 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
         needed[i] = 0;
         active[i] = p->TiBegin + step == next;
         n += active[i];
-        if (!active[i] && p->DivVel != 0.0)
+        if (!active[i])
             p->Density *= exp(-p->DivVel * dt);
         store_xh(&s->tree, i, p);
         pack_density_input(&in[i], p);
