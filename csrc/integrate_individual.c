@@ -96,20 +96,42 @@ static long long next_step_end(const struct run_state *s)
     return next;
 }
 
-/* The spread of the bins and the shortest step, from the bins' counts; or the stop
- * of a collapsed step, of the first particle (in tree order) in a collapsed bin. */
+/* The slot of a bin in BinCount: a bin out of range (a damaged restart file) counts
+ * in TIMEBIN_MAX + 1, where it stops the run as a collapse. */
+static inline int bin_slot(long long bin)
+{
+    return bin >= 0 && bin <= TIMEBIN_MAX ? (int)bin : TIMEBIN_MAX + 1;
+}
+
+static void count_bins(struct run_state *s, const struct particle *P, int npart)
+{
+    memset(s->BinCount, 0, sizeof(s->BinCount));
+    for (int i = 0; i < npart; i++)
+        s->BinCount[bin_slot(P[i].TimeBin)]++;
+}
+
+/* The spread lo..hi of the occupied bins, from the counts. */
+static void bin_spread(const struct run_state *s, int *lo, int *hi)
+{
+    *lo = TIMEBIN_MAX + 1;
+    *hi = 0;
+    for (int b = 0; b <= TIMEBIN_MAX + 1; b++)
+        if (s->BinCount[b]) {
+            *lo = MIN(*lo, b);
+            *hi = b;
+        }
+}
+
+/* The spread of the bins and the shortest step; or the stop of a collapsed step, of
+ * the first particle (in tree order) in a collapsed bin. */
 static int note_bins(struct run_state *s, const struct particle *P, int npart,
                      const struct params *par)
 {
-    int lo = TIMEBIN_MAX + 1, hi = 0;
-    for (int b = 0; b <= TIMEBIN_MAX + 1; b++)
-        if (s->BinCount[b]) {
-            lo = MIN(lo, b);
-            hi = b;
-        }
+    int lo, hi;
+    bin_spread(s, &lo, &hi);
     if (collapsed(s, hi)) { /* a longer bin collapses only if a shorter one does */
         int bad = 0;
-        while (!collapsed(s, P[bad].TimeBin))
+        while (bad < npart - 1 && !collapsed(s, bin_slot(P[bad].TimeBin)))
             bad++;
         return fail_collapse(s, particle_timestep(&P[bad], par));
     }
@@ -117,17 +139,6 @@ static int note_bins(struct run_state *s, const struct particle *P, int npart,
     s->MaxBin = hi;
     s->Dt = bin_time(s, hi);
     return 0;
-}
-
-/* The bins' counts from every particle's bin; a bin out of range (a damaged restart
- * file) counts in TIMEBIN_MAX + 1, where it stops the run as a collapse. */
-static void count_bins(struct run_state *s, const struct particle *P, int npart)
-{
-    memset(s->BinCount, 0, sizeof(s->BinCount));
-    for (int i = 0; i < npart; i++) {
-        long long b = P[i].TimeBin;
-        s->BinCount[b >= 0 && b <= TIMEBIN_MAX ? b : TIMEBIN_MAX + 1]++;
-    }
 }
 
 /* At the start, every particle begins a step in the bin its criterion and the
@@ -157,13 +168,7 @@ void resume_timeline(struct run_state *s, struct particle *P, int npart)
     for (int i = 0; i < npart; i++)
         P[i].TiBegin = TIMEBASE;
     count_bins(s, P, npart);
-    s->MinBin = TIMEBIN_MAX;
-    s->MaxBin = 0;
-    for (int b = 0; b <= TIMEBIN_MAX + 1; b++)
-        if (s->BinCount[b]) {
-            s->MinBin = MIN(s->MinBin, b);
-            s->MaxBin = b;
-        }
+    bin_spread(s, &s->MinBin, &s->MaxBin);
 }
 
 /* A new output interval, ticks 0 .. TIMEBASE up to t_end; every step begins at its

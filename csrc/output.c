@@ -101,10 +101,12 @@ static uint64_t scaled_round(uint64_t m, int q, int s, uint64_t *truncated)
 static int significant_digits(double x, uint64_t m, int s, char digits[DIGITS], int *exponent)
 {
     const uint64_t lo = UINT64_C(10000000000000000), hi = 10 * lo; /* 10^16, 10^17 */
+    if (s >= 250)
+        return -1;
     int e = (int)floor(log10(fabs(x)));
     for (int tries = 0; tries < 3; tries++) {
         int q = DIGITS - 1 - e;
-        if (q < 0 || q > POW10_MAX || s >= 250)
+        if (q < 0 || q > POW10_MAX)
             return -1;
         uint64_t truncated, n = scaled_round(m, q, s, &truncated);
         if (n >= hi) { /* e too small, or the digits round up to 10^17 */
