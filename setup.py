@@ -35,8 +35,25 @@ def build_configuration():
     return flags, systype
 
 
+# Cython's C output of the thin wrapper (sph/_sph.pyx, 1.4 MB of C, most of it the
+# memoryview support) compiles without optimisation: at -O3 -g it took 13 of a build's
+# 21 s, at -O0 2 s, and nothing in it runs per particle.  The core keeps -O3 -g.
+WRAPPER_FLAGS = ["-O0", "-g0"]
+
+
 class BuildExtForcedOnOptChange(build_ext):
-    """Rebuild everything when OPT or SYSTYPE differ from the last build in this folder."""
+    """Rebuild everything when OPT or SYSTYPE differ from the last build in this folder;
+    the wrapper's C is compiled with WRAPPER_FLAGS after the core's flags."""
+
+    def build_extension(self, ext):
+        compile_source = getattr(self.compiler, "_compile", None)
+        if compile_source is not None:  # distutils' per-source hook, if this one has it
+            def compile_with_wrapper_flags(obj, src, ext_, cc_args, extra_postargs, pp_opts):
+                if os.path.basename(src) == "_sph.c":
+                    extra_postargs = list(extra_postargs) + WRAPPER_FLAGS
+                compile_source(obj, src, ext_, cc_args, extra_postargs, pp_opts)
+            self.compiler._compile = compile_with_wrapper_flags
+        super().build_extension(ext)
 
     def run(self):
         flags, systype = build_configuration()
