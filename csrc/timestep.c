@@ -14,6 +14,7 @@
  * order of the reduction and hence of the thread count.
  */
 #include <math.h>
+#include <stdint.h>
 
 #include "sph.h"
 
@@ -28,6 +29,15 @@ double particle_timestep(const struct particle *p, const struct params *par)
 }
 
 #ifdef INDIVIDUAL_TIMESTEPS
+/* 2^-b, 0 <= b <= TIMEBIN_MAX + 1, from its bits: DtOutput * 2^-b is then exact, the
+ * value of ldexp(DtOutput, -b), without ldexp's call, which in a 1-D tube with
+ * individual steps took 6% of the run (timestep_bin is called twice per update). */
+static inline double half_power(long long b)
+{
+    union { uint64_t bits; double value; } power = {(uint64_t)(1023 - b) << 52};
+    return power.value;
+}
+
 /* The bin of a step dt: the smallest b >= 0 with DtOutput / 2^b <= dt, so bin 0 for
  * any dt >= DtOutput; TIMEBIN_MAX + 1 when no bin is that short, or dt is NaN (the
  * run stops on it as on a collapsed step). */
@@ -38,7 +48,7 @@ long long timestep_bin(double dt, const struct params *par)
     int e;
     frexp(par->DtOutput / dt, &e); /* DtOutput / dt < 2^e: bin e is short enough */
     long long b = MAX(0, e - 2);   /* or e - 1, or, for the rounding, e - 2 */
-    while (b <= TIMEBIN_MAX && !(ldexp(par->DtOutput, -(int)b) <= dt))
+    while (b <= TIMEBIN_MAX && !(par->DtOutput * half_power(b) <= dt))
         b++;
     return b;
 }
