@@ -18,12 +18,18 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+WRAPPER = os.path.join(ROOT, "sph", "_sph.pyx")
 
 
 @functools.lru_cache(maxsize=None)
 def built(opt, systype="with_omp", base=os.path.join(ROOT, "tests", ".builds")):
     """Build(opt, systype, base), compiled once per process."""
     return Build(opt, systype, base).ensure()
+
+
+def newer(path, than):
+    """Whether path exists and was modified after `than`."""
+    return os.path.exists(path) and os.path.getmtime(path) > os.path.getmtime(than)
 
 
 def refresh(source, target):
@@ -42,12 +48,31 @@ class Build:
         key = hashlib.sha1(f"{opt}|{systype}".encode()).hexdigest()[:10]
         self.base = os.path.join(base, key)
         self.lib = os.path.join(self.base, "lib")
+        # Cython's C of the wrapper (setup.py: cython_folder), and the copy the builds
+        # under one base share: it depends on sph/_sph.pyx alone, not on OPT
+        self.wrapper_c = os.path.join(self.base, "tmp", "cython", "sph", "_sph.c")
+        self.shared_wrapper_c = os.path.join(base, "cython", "_sph.c")
 
     def compile(self):
         env = dict(os.environ, OPT=self.opt, SYSTYPE=self.systype)
         cmd = [sys.executable, "setup.py", "-q", "build", "--build-base", self.base,
                "--build-lib", self.lib, "--build-temp", os.path.join(self.base, "tmp")]
         return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+
+    def seed_wrapper(self):
+        """A build without Cython's C of the wrapper gets the copy another build left,
+        if that is newer than sph/_sph.pyx: cythonize then takes it as up to date,
+        which saves the build 3 of its 10 s (the test suite makes about 90 builds)."""
+        if not os.path.exists(self.wrapper_c) and newer(self.shared_wrapper_c, WRAPPER):
+            os.makedirs(os.path.dirname(self.wrapper_c), exist_ok=True)
+            refresh(self.shared_wrapper_c, self.wrapper_c)
+
+    def share_wrapper(self):
+        """Leave this build's C of the wrapper for the others (refresh keeps a copy
+        that holds the same text, so the builds do not rewrite it in turn)."""
+        if newer(self.wrapper_c, WRAPPER):
+            os.makedirs(os.path.dirname(self.shared_wrapper_c), exist_ok=True)
+            refresh(self.wrapper_c, self.shared_wrapper_c)
 
     def ensure(self):
         """Compile (if anything changed) and refresh the Python sources.  Several
@@ -57,9 +82,11 @@ class Build:
         os.makedirs(os.path.dirname(self.base), exist_ok=True)
         with open(self.base + ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
+            self.seed_wrapper()
             result = self.compile()
             if result.returncode != 0:
                 raise RuntimeError(f"build with OPT='{self.opt}' failed:\n{result.stderr}")
+            self.share_wrapper()
             # the build copies sph/*.py; refresh them so the tests run the current sources
             for name in os.listdir(os.path.join(ROOT, "sph")):
                 if name.endswith(".py"):
