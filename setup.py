@@ -45,15 +45,15 @@ class BuildExtForcedOnOptChange(build_ext):
     """Rebuild everything when OPT or SYSTYPE differ from the last build in this folder;
     the wrapper's C is compiled with WRAPPER_FLAGS after the core's flags."""
 
-    def build_extension(self, ext):
+    def build_extensions(self):
         compile_source = getattr(self.compiler, "_compile", None)
         if compile_source is not None:  # distutils' per-source hook, if this one has it
-            def compile_with_wrapper_flags(obj, src, ext_, cc_args, extra_postargs, pp_opts):
+            def compile_with_wrapper_flags(obj, src, ext, cc_args, extra_postargs, pp_opts):
                 if os.path.basename(src) == "_sph.c":
                     extra_postargs = list(extra_postargs) + WRAPPER_FLAGS
-                compile_source(obj, src, ext_, cc_args, extra_postargs, pp_opts)
+                compile_source(obj, src, ext, cc_args, extra_postargs, pp_opts)
             self.compiler._compile = compile_with_wrapper_flags
-        super().build_extension(ext)
+        super().build_extensions()
 
     def run(self):
         flags, systype = build_configuration()

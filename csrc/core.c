@@ -75,6 +75,17 @@ double build_boxmin(void)
 #endif
 }
 
+/* The number of the shortest time bin (bin 0 steps DtOutput); -1 without individual
+ * steps. */
+int build_timebin_max(void)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return TIMEBIN_MAX;
+#else
+    return -1;
+#endif
+}
+
 /* Set a parameter by its parameter-file key; 0 if this build has no such parameter. */
 int set_param(struct params *par, const char *name, double value)
 {

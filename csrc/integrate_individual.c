@@ -96,18 +96,13 @@ static long long next_step_end(const struct run_state *s)
     return next;
 }
 
-/* The slot of a bin in BinCount: a bin out of range (a damaged restart file) counts
- * in TIMEBIN_MAX + 1, where it stops the run as a collapse. */
-static inline int bin_slot(long long bin)
-{
-    return bin >= 0 && bin <= TIMEBIN_MAX ? (int)bin : TIMEBIN_MAX + 1;
-}
-
+/* The particles in each bin, 0 .. TIMEBIN_MAX + 1 (a step too short for any bin,
+ * begin_step; a restart file's bins are checked by sph.run). */
 static void count_bins(struct run_state *s, const struct particle *P, int npart)
 {
     memset(s->BinCount, 0, sizeof(s->BinCount));
     for (int i = 0; i < npart; i++)
-        s->BinCount[bin_slot(P[i].TimeBin)]++;
+        s->BinCount[P[i].TimeBin]++;
 }
 
 /* The spread lo..hi of the occupied bins, from the counts. */
@@ -131,7 +126,7 @@ static int note_bins(struct run_state *s, const struct particle *P, int npart,
     bin_spread(s, &lo, &hi);
     if (collapsed(s, hi)) { /* a longer bin collapses only if a shorter one does */
         int bad = 0;
-        while (bad < npart - 1 && !collapsed(s, bin_slot(P[bad].TimeBin)))
+        while (bad < npart - 1 && !collapsed(s, P[bad].TimeBin))
             bad++;
         return fail_collapse(s, particle_timestep(&P[bad], par));
     }
@@ -210,11 +205,12 @@ static void open_steps(struct run_state *s, struct particle *P, int npart,
  * rho ~ exp(-div v t) (GADGET-2's predict.c), and, if an active particle reads it,
  * its pressure and sound speed from that after the density pass (compute_eos); its
  * wake_bin and its mark as a neighbour of an active one (sph.h: is_current), like
- * everyone's, start again from 0.  The tree's positions and h (store_xh, for its
+ * everyone's, start again from 0.  Unless the tree is rebuilt at this tick (which
+ * writes them from the new order), the tree's positions and h (store_xh, for its
  * refit) and the density pass's input (sph.h: density_packed) are written on the
  * way, which saves those a sweep over all particles. */
 static int drift_to(struct run_state *s, struct particle *P, int npart,
-                    const struct params *par, long long next)
+                    const struct params *par, long long next, int rebuild)
 {
     double dt = tick_time(s, (double)(next - s->TiCurrent));
     unsigned char *active = s->tree.active;
@@ -222,7 +218,8 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
     int *wake_bin = s->tree.wake_bin, n = 0;
     struct density_input *in = s->tree.density;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, next, dt, active, wake_bin, needed, in) reduction(+ : n) \
+    shared(s, P, npart, par, next, dt, active, wake_bin, needed, in, rebuild) \
+    reduction(+ : n) \
     schedule(static)
     for (int i = 0; i < npart; i++) {
         struct particle *p = &P[i];
@@ -235,18 +232,25 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
         n += active[i];
         if (!active[i])
             p->Density *= exp(-p->DivVel * dt);
-        store_xh(&s->tree, i, p);
-        pack_density_input(&in[i], p);
+        if (!rebuild) {
+            store_xh(&s->tree, i, p);
+            pack_density_input(&in[i], p);
+        }
     }
-    s->tree.density_packed = 1;
+    s->tree.density_packed = !rebuild;
     return n;
+}
+
+static inline int rebuild_due(const struct run_state *s, int npart)
+{
+    return s->UpdatesSinceBuild >= (long long)(REBUILD_AFTER_UPDATES * npart);
 }
 
 /* Rebuild the tree when it is due (the particles move to the tree's order, and so do
  * their marks), refit it otherwise. */
-static int update_tree(struct run_state *s, struct particle *P, int npart)
+static int update_tree(struct run_state *s, struct particle *P, int npart, int rebuild)
 {
-    if (s->UpdatesSinceBuild < (long long)(REBUILD_AFTER_UPDATES * npart)) {
+    if (!rebuild) {
         tree_refit(&s->tree);
         return 0;
     }
@@ -327,10 +331,11 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
     }
     while (s->TiCurrent < TIMEBASE) {
         long long next = s->TiNext;
-        s->NActive = drift_to(s, P, npart, par, next);
+        int rebuild = rebuild_due(s, npart);
+        s->NActive = drift_to(s, P, npart, par, next, rebuild);
         s->TiCurrent = next;
         s->Time = next == TIMEBASE ? t_end : s->SegmentStart + tick_time(s, (double)next);
-        if (update_tree(s, P, npart) || compute_forces(s, P, npart, par))
+        if (update_tree(s, P, npart, rebuild) || compute_forces(s, P, npart, par))
             return -1;
         s->Step++;
         s->Updates += s->NActive;

@@ -619,6 +619,7 @@ const char *build_options(void);
 int build_dimension(void);
 double build_boxsize(void); /* 0 if not periodic */
 double build_boxmin(void);
+int build_timebin_max(void); /* the shortest bin; -1 without individual steps */
 int set_param(struct params *par, const char *name, double value);
 int particle_field_count(void);
 const char *particle_field_name(int k);

@@ -53,6 +53,7 @@ cdef extern from "sph.h" nogil:
     int build_dimension()
     double build_boxsize()
     double build_boxmin()
+    int build_timebin_max()
     int set_param(params *par, const char *name, double value)
     int particle_field_count()
     const char *particle_field_name(int k)
@@ -88,6 +89,7 @@ PARALLEL_MIN_PARTICLES = PARALLEL_MIN  # fewer particles than this: every loop s
 DIMENSION = build_dimension()
 BOXSIZE = build_boxsize() or None
 BOXMIN = build_boxmin()
+TIMEBIN_MAX = build_timebin_max()  # a particle's time bin is 0 .. TIMEBIN_MAX
 
 
 class RunError(RuntimeError):

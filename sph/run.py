@@ -222,10 +222,26 @@ def read_restart(snapshot, sph, params):
         for field in restart_fields(particles.dtype):
             particles[field] = saved[field]
         meta = saved["meta"]
+    check_time_bins(snapshot, path, particles, sph.TIMEBIN_MAX)
     k, step, time, dt = meta[:4]
     # files of earlier versions have no update count: with the global step it is N steps
     updates = meta[4] if len(meta) > 4 else len(particles) * step
     return particles, int(k), int(step), float(time), float(dt), int(updates)
+
+
+def check_time_bins(snapshot, path, particles, most):
+    """With individual steps every particle's time bin is 0 .. most: a restart file
+    with another is damaged, and the core's bin counts and step lengths have no room
+    for it."""
+    if "TimeBin" not in particles.dtype.names:
+        return
+    bins = particles["TimeBin"]
+    bad = np.flatnonzero((bins < 0) | (bins > most))
+    if bad.size:
+        raise ParamError(f"cannot restart from {snapshot}: its restart file {path} gives "
+                         f"particle ID {particles['ID'][bad[0]]} the time bin "
+                         f"{bins[bad[0]]}, outside 0..{most}: the file is damaged; restart "
+                         "from another snapshot")
 
 
 def conserved(particles, gamma):

@@ -243,6 +243,29 @@ def test_restart_with_changed_physics_is_refused(build, finished_tube, tmp_path)
     assert after == before, "a refused restart must not touch the run's files"
 
 
+def test_restart_with_a_damaged_time_bin_is_refused(build, tmp_path):
+    """Individual steps: a restart file whose time bin lies outside 0..TIMEBIN_MAX
+    (the core counts particles per bin and takes 2^(TIMEBIN_MAX - bin) ticks a step)
+    is refused with one line naming the file, the particle and the bin, and nothing
+    in the run's folder changes."""
+    opt = "-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2"
+    variant = build(opt)
+    folder = tmp_path / "run"
+    param = prepare(folder, dict(SHOCKTUBE, MaxTime=0.05))
+    assert run(variant, folder, param).returncode == 0
+    restart = os.path.join(str(folder), "shocktube_2.restart.npz")
+    with np.load(restart) as saved:
+        fields = {key: saved[key] for key in saved.files}
+    fields["TimeBin"][7] = variant.module().TIMEBIN_MAX + 1
+    np.savez(restart, **fields)
+    before = {p: read_bytes(p) for p in glob.glob(os.path.join(str(folder), "*"))}
+    result = run(variant, folder, param, "--restart", "shocktube_2.txt")
+    assert_one_error_line(result, 2, "shocktube_2.txt", f"ID {fields['ID'][7]}",
+                          "time bin 53", "damaged")
+    after = {p: read_bytes(p) for p in glob.glob(os.path.join(str(folder), "*"))}
+    assert after == before, "a refused restart must not touch the run's files"
+
+
 def test_restart_with_changed_maxtime_is_allowed(build, finished_tube, tmp_path):
     folder = _copy_run(finished_tube, tmp_path / "run")
     write_param(str(folder), "shocktube.param", **dict(SHOCKTUBE, MaxTime=0.12))
