@@ -29,28 +29,36 @@ double particle_timestep(const struct particle *p, const struct params *par)
 }
 
 #ifdef INDIVIDUAL_TIMESTEPS
-/* 2^-b, 0 <= b <= TIMEBIN_MAX + 1, from its bits: DtOutput * 2^-b is then exact, the
- * value of ldexp(DtOutput, -b), without ldexp's call, which in a 1-D tube with
- * individual steps took 6% of the run (timestep_bin is called twice per update). */
-static inline double half_power(long long b)
+/* x = m 2^e with 1 <= m < 2, for a finite x > 0 or +inf: e, and m's 52 fraction bits
+ * (a subnormal x is scaled by 2^64 first, which is exact). */
+static inline void split_binary(double x, long long *e, uint64_t *fraction)
 {
-    union { uint64_t bits; double value; } power = {(uint64_t)(1023 - b) << 52};
-    return power.value;
+    union { double value; uint64_t bits; } u = {x};
+    long long scale = 0;
+    if ((u.bits >> 52) == 0) {
+        u.value = x * 0x1p64;
+        scale = 64;
+    }
+    *e = (long long)(u.bits >> 52) - 1023 - scale;
+    *fraction = u.bits & ((1ULL << 52) - 1);
 }
 
 /* The bin of a step dt: the smallest b >= 0 with DtOutput / 2^b <= dt, so bin 0 for
  * any dt >= DtOutput; TIMEBIN_MAX + 1 when no bin is that short, or dt is NaN (the
- * run stops on it as on a collapsed step). */
+ * run stops on it as on a collapsed step).  With DtOutput = m1 2^e1 and dt = m2 2^e2
+ * (1 <= m < 2), b = e1 - e2 is enough when m1 <= m2 and b = e1 - e2 + 1 is needed
+ * otherwise (then 2 m1 >= 2 > m2): exact, from the bits, without the division and
+ * the libm calls that took 6% of a 1-D tube with individual steps. */
 long long timestep_bin(double dt, const struct params *par)
 {
     if (!(dt > 0.0)) /* NaN, or nothing: no bin is short enough */
         return TIMEBIN_MAX + 1;
-    int e;
-    frexp(par->DtOutput / dt, &e); /* DtOutput / dt < 2^e: bin e is short enough */
-    long long b = MAX(0, e - 2);   /* or e - 1, or, for the rounding, e - 2 */
-    while (b <= TIMEBIN_MAX && !(par->DtOutput * half_power(b) <= dt))
-        b++;
-    return b;
+    long long e_out, e_dt;
+    uint64_t m_out, m_dt;
+    split_binary(par->DtOutput, &e_out, &m_out);
+    split_binary(dt, &e_dt, &m_dt);
+    long long b = e_out - e_dt + (m_out > m_dt);
+    return MIN(MAX(b, 0), TIMEBIN_MAX + 1);
 }
 
 /* *bin = max(*bin, least), atomically: several threads may raise the same particle's
