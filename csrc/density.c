@@ -26,17 +26,26 @@
  * rarely leaves it (0.35% of the particles re-gather in the Sedov blast), and every
  * candidate between h and the margin costs a kernel evaluation per Newton step. */
 #define SEARCH_MARGIN 1.03
-/* With individual steps the candidates include the j with r_ij < h_j (the tree's
- * scatter search): the sleeping ones among them are force neighbours of i that keep no
- * list of their own (keep_neighbours).  They are beyond h_i and add zeros to the sums. */
-#ifdef INDIVIDUAL_TIMESTEPS
-#define DENSITY_SCATTER 1
-#else
-#define DENSITY_SCATTER 0
-#endif
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
 #define H_STEP_DONE 1e-6 /* relative Newton step that ends the iteration */
 #define H_MAX_ITER 200
+
+/* Whether this is the individual steps' density pass, with particles asleep and an
+ * active particle's h predicted over its whole step, or the global step's, which a
+ * build with individual steps also takes in an output interval of global steps
+ * (integrate_individual.c).  The individual steps' candidates include the j with
+ * r_ij < h_j (the tree's scatter search): the sleeping ones among them are force
+ * neighbours of i that keep no list of their own (keep_neighbours).  They are beyond
+ * h_i and add zeros to the sums. */
+static inline int individual_pass(const struct tree *t)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return !t->global_steps;
+#else
+    (void)t;
+    return 0;
+#endif
+}
 
 /* Sums over a particle's neighbours at a trial h (sum_neighbours). */
 struct neighbour_sums {
@@ -123,27 +132,20 @@ static void sum_constraint(const struct density_input *in, const struct ngb_list
  * over its whole step (2.75 sums per particle): the steps take g and dg/dh alone, and
  * the rest are summed once at the end, a second pass over the candidates
  * (newton_step_converged). */
-static inline void newton_sums(const struct density_input *in, int i,
-                               const struct ngb_list *list, const double *r, double h,
-                               struct neighbour_sums *s)
+static inline void newton_sums(const struct tree *t, int i, const struct ngb_list *list,
+                               const double *r, double h, struct neighbour_sums *s)
 {
-#ifdef INDIVIDUAL_TIMESTEPS
-    (void)i;
-    sum_constraint(in, list, r, h, s);
-#else
-    sum_neighbours(in, i, list, r, h, s);
-#endif
+    if (individual_pass(t))
+        sum_constraint(t->density, list, r, h, s);
+    else
+        sum_neighbours(t->density, i, list, r, h, s);
 }
 
-static inline void final_sums(const struct density_input *in, int i,
-                              const struct ngb_list *list, const double *r, double h,
-                              struct neighbour_sums *s)
+static inline void final_sums(const struct tree *t, int i, const struct ngb_list *list,
+                              const double *r, double h, struct neighbour_sums *s)
 {
-#ifdef INDIVIDUAL_TIMESTEPS
-    sum_neighbours(in, i, list, r, h, s);
-#else
-    (void)in, (void)i, (void)list, (void)r, (void)h, (void)s;
-#endif
+    if (individual_pass(t))
+        sum_neighbours(t->density, i, list, r, h, s);
 }
 
 /* With individual steps the Newton steps take g and dg/dh alone, so that a Newton
@@ -153,14 +155,9 @@ static inline void final_sums(const struct density_input *in, int i,
  * before the final sums (Sedov 32^3: 30% fewer instructions in the Newton steps' sums,
  * 4.8% fewer in the run).  With the global step the sums at the new h are those of
  * the next step: nothing to save. */
-static inline int newton_step_converged(double next, double h)
+static inline int newton_step_converged(const struct tree *t, double next, double h)
 {
-#ifdef INDIVIDUAL_TIMESTEPS
-    return fabs(next - h) <= H_STEP_DONE * h;
-#else
-    (void)next, (void)h;
-    return 0;
-#endif
+    return individual_pass(t) && fabs(next - h) <= H_STEP_DONE * h;
 }
 
 /* Replace the list's squared distances by distances, in place: every use below
@@ -187,11 +184,11 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     int iter = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            newton_sums(t->density, i, &w->list, r, h, s);
+            newton_sums(t, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
             if (fabs(g) <= H_TOLERANCE * target) {
-                final_sums(t->density, i, &w->list, r, h, s);
+                final_sums(t, i, &w->list, r, h, s);
                 return 0;
             }
             if (g < 0.0)
@@ -201,9 +198,9 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             double next = dg > 0.0 ? h - g / dg : 2.0 * h;
             if (!(next > lo && next < hi)) { /* Newton left the bracket: bisect */
                 next = isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * h;
-            } else if (newton_step_converged(next, h) && next < radius) {
+            } else if (newton_step_converged(t, next, h) && next < radius) {
                 P[i].Hsml = next; /* the sums at it are taken once, below */
-                final_sums(t->density, i, &w->list, r, next, s);
+                final_sums(t, i, &w->list, r, next, s);
                 return 0;
             }
             h = next;
@@ -211,11 +208,11 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
                 break; /* outside the gathered neighbours: gather again */
         }
         radius = SEARCH_MARGIN * h;
-        if (ngb_gather(t, P[i].Pos, radius, DENSITY_SCATTER, &w->single, &w->list))
+        if (ngb_gather(t, P[i].Pos, radius, individual_pass(t), &w->single, &w->list))
             return -2;
         r = neighbour_distances(&w->list);
     }
-    final_sums(t->density, i, &w->list, r, P[i].Hsml, s);
+    final_sums(t, i, &w->list, r, P[i].Hsml, s);
     return -1;
 }
 
@@ -318,7 +315,7 @@ static void set_linear_gradients(struct particle *pi, const struct density_input
 /* Keep particle i's gather list, the j != i with r_ij < h_i, for the force pass, and
  * count its neighbours, i itself included (the list's r2 holds distances r here, see
  * neighbour_distances); with individual steps the sleeping j with h_i <= r_ij < h_j
- * follow it (sph.h, struct tree: the candidates hold them, DENSITY_SCATTER).  Returns
+ * follow it (sph.h, struct tree: the candidates hold them, individual_pass).  Returns
  * 1 if the lists do not fit. */
 static int keep_neighbours(struct tree *t, struct particle *P, int i,
                            const struct ngb_list *list)
@@ -337,7 +334,7 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
     P[i].NumNgb = n + 1; /* i is in its own list: r = 0 */
 #ifdef INDIVIDUAL_TIMESTEPS
     int m = n;
-    for (int k = 0; k < list->n; k++) {
+    for (int k = 0; k < list->n && individual_pass(t); k++) {
         int j = list->idx[k];
         double r = list->r2[k];
         if (t->active[j])
@@ -415,7 +412,7 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
             if (is_marked(marks, i))
                 radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
         marked_bounds(t, marks, group, centre, half, &hmax);
-        int scatter = keep ? DENSITY_SCATTER : 0; /* the halo keeps no lists: gather only */
+        int scatter = keep && individual_pass(t); /* the halo keeps no lists: gather only */
         if (ngb_collect(t, centre, half, radius, scatter, &w->group)) {
             *nomem = 1;
             continue;

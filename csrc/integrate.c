@@ -5,9 +5,10 @@
  * the remaining interval is split into equal steps no longer than the Courant step.
  *
  * Also what the individual time steps (integrate_individual.c) share with it: the
- * kick, drift and synchronisation of a particle, the force pass, the health checks
- * and their messages, the clock, and run_init and run_resume, which call the hooks
- * each integrator defines.  The shared functions are extern, declared in sph.h, not
+ * kick, drift and synchronisation of a particle, the force pass, the global step's
+ * loop (for their intervals of global steps), the health checks and their messages,
+ * the clock, and run_init and run_resume, which call the hooks each integrator
+ * defines.  The shared functions are extern, declared in sph.h, not
  * static inline in a header: each exists once, and sph.h holds no integrator bodies.
  * The per-particle ones are defined `inline` here so that the global step's loops
  * still inline them (sph.h's declarations without `inline` make these the external
@@ -223,6 +224,57 @@ static int check_health(struct run_state *s, const struct particle *P, int npart
     return report_unhealthy(s, P, npart, bad);
 }
 
+static void kick(struct particle *P, int npart, const struct params *par, double dt)
+{
+#pragma omp parallel for if (npart > PARALLEL_MIN) \
+    default(none) shared(P, npart, par, dt) schedule(static)
+    for (int i = 0; i < npart; i++)
+        kick_particle(&P[i], par, dt);
+}
+
+static void drift(struct particle *P, int npart, const struct params *par, double dt)
+{
+#pragma omp parallel for if (npart > PARALLEL_MIN) \
+    default(none) shared(P, npart, par, dt) schedule(static)
+    for (int i = 0; i < npart; i++)
+        drift_particle(&P[i], par, dt, 0.5 * dt);
+}
+
+/* The global step: every particle is kicked, drifted and updated in every step, whose
+ * length is the Courant step s->Dt of the last forces, shortened so that the steps
+ * land on t_end.  The individual steps take it for an output interval where it would
+ * update fewer particles than their bins (integrate_individual.c). */
+int run_global_steps(struct run_state *s, struct particle *P, int npart,
+                     const struct params *par, double t_end, double max_seconds)
+{
+    double start = wall_seconds();
+    while (s->Time < t_end) {
+        if (!(s->Dt >= s->DtMin))
+            return fail_collapse(s, s->Dt);
+        double remaining = t_end - s->Time;
+        double nsteps = ceil(remaining / s->Dt);
+        double dt = remaining / nsteps;
+        kick(P, npart, par, 0.5 * dt);
+        drift(P, npart, par, dt);
+        s->Time = nsteps <= 1.0 ? t_end : s->Time + dt;
+        if (build_tree(s, P, npart))
+            return -1;
+        mark_all_active(s, npart);
+        if (compute_forces(s, P, npart, par))
+            return -1;
+        kick(P, npart, par, 0.5 * dt);
+        synchronise(P, npart);
+        s->Step++;
+        s->Updates += npart;
+        s->Dt = global_timestep(P, npart, par);
+        if (check_health(s, P, npart))
+            return -1;
+        if (wall_seconds() - start > max_seconds)
+            break;
+    }
+    return 0;
+}
+
 #ifndef INDIVIDUAL_TIMESTEPS /* the global step (individual: integrate_individual.c) */
 
 /* The hooks of run_init and run_resume (sph.h): every particle is always active, the
@@ -246,48 +298,10 @@ void resume_timeline(struct run_state *s, struct particle *P, int npart)
     (void)s, (void)P, (void)npart;
 }
 
-static void kick(struct particle *P, int npart, const struct params *par, double dt)
-{
-#pragma omp parallel for if (npart > PARALLEL_MIN) \
-    default(none) shared(P, npart, par, dt) schedule(static)
-    for (int i = 0; i < npart; i++)
-        kick_particle(&P[i], par, dt);
-}
-
-static void drift(struct particle *P, int npart, const struct params *par, double dt)
-{
-#pragma omp parallel for if (npart > PARALLEL_MIN) \
-    default(none) shared(P, npart, par, dt) schedule(static)
-    for (int i = 0; i < npart; i++)
-        drift_particle(&P[i], par, dt, 0.5 * dt);
-}
-
 int run_evolve(struct run_state *s, struct particle *P, int npart,
                const struct params *par, double t_end, double max_seconds)
 {
-    double start = wall_seconds();
-    while (s->Time < t_end) {
-        if (!(s->Dt >= s->DtMin))
-            return fail_collapse(s, s->Dt);
-        double remaining = t_end - s->Time;
-        double nsteps = ceil(remaining / s->Dt);
-        double dt = remaining / nsteps;
-        kick(P, npart, par, 0.5 * dt);
-        drift(P, npart, par, dt);
-        s->Time = nsteps <= 1.0 ? t_end : s->Time + dt;
-        if (build_tree(s, P, npart) || compute_forces(s, P, npart, par))
-            return -1;
-        kick(P, npart, par, 0.5 * dt);
-        synchronise(P, npart);
-        s->Step++;
-        s->Updates += npart;
-        s->Dt = global_timestep(P, npart, par);
-        if (check_health(s, P, npart))
-            return -1;
-        if (wall_seconds() - start > max_seconds)
-            break;
-    }
-    return 0;
+    return run_global_steps(s, P, npart, par, t_end, max_seconds);
 }
 
 /* For the progress line and the tests: -1 for the active particles, the bins and the

@@ -6,10 +6,16 @@
  * particle that an active neighbour needs on a shorter step is woken (Durier & Dalla
  * Vecchia 2012).  An output is a tick where every step ends.
  *
+ * There the next output interval's steps are chosen: the global step's (integrate.c)
+ * when it would update no more particles than the bins the particles begin it in
+ * (choose_steps), as in the shock tube, where every particle's step is near the
+ * shortest and the bins, powers of 2 below each, take more updates than the global
+ * step; such an interval is the global step's run bit for bit.
+ *
  * Here are the individual steps' run_evolve and run_time_bins, and the hooks that
- * run_init and run_resume call (sph.h); the kick, the drift, the force pass and the
- * health checks are the global step's, shared from integrate.c.  Without the flag
- * this file compiles to nothing but its headers' declarations.
+ * run_init and run_resume call (sph.h); the kick, the drift, the force pass, the
+ * global step's loop and the health checks are shared from integrate.c.  Without the
+ * flag this file compiles to nothing but its headers' declarations.
  */
 #include <math.h>
 #include <string.h>
@@ -22,6 +28,15 @@
  * and after as many particle updates as there are particles; in between the tree is
  * refitted (tree.c). */
 #define REBUILD_AFTER_UPDATES 1.0 /* times the number of particles */
+
+/* An output interval takes global steps when they would update at most this many
+ * times as many particles as the individual steps (choose_steps).  An individual
+ * update costs 1.0-2.2 global ones (docs/performance.md); 1 takes the global steps only
+ * where they do no more work, and 0 (-DINDIVIDUAL_UPDATE_PRICE=0, for the tests)
+ * never. */
+#ifndef INDIVIDUAL_UPDATE_PRICE
+#define INDIVIDUAL_UPDATE_PRICE 1.0
+#endif
 
 /* Seconds of `ticks` ticks of the present output interval. */
 static inline double tick_time(const struct run_state *s, double ticks)
@@ -59,9 +74,13 @@ static void begin_step(const struct run_state *s, struct particle *p, long long 
     p->TiBegin = s->TiCurrent;
 }
 
+/* Every particle active, none asleep, no limiter's marks yet: for the start's forces
+ * and each global step. */
 void mark_all_active(struct run_state *s, int npart)
 {
     memset(s->tree.active, 1, (size_t)npart);
+    memset(s->tree.needed, 0, (size_t)npart);
+    memset(s->tree.wake_bin, 0, sizeof(int) * (size_t)npart);
 }
 
 /* The particles whose step ends now; returns how many. */
@@ -136,21 +155,32 @@ static int note_bins(struct run_state *s, const struct particle *P, int npart,
     return 0;
 }
 
-/* At the start, every particle begins a step in the bin its criterion and the
- * limiter (from the force pass just done) allow, at a tick where an output interval
- * ends, so that the first one begins there (begin_interval). */
-int begin_first_steps(struct run_state *s, struct particle *P, int npart,
-                      const struct params *par)
+/* Every particle begins a step in the bin its criterion and the limiter (from the
+ * force pass just done, where every particle was active) allow, at a tick where an
+ * output interval ends, so that the first one begins there (begin_interval): at the
+ * start and after an interval of global steps.  Dt is then the global step's
+ * (choose_steps). */
+static int assign_bins(struct run_state *s, struct particle *P, int npart,
+                       const struct params *par)
 {
     set_interval(s, s->Time, par->DtOutput);
     s->TiCurrent = TIMEBASE;
-    s->Woken = 0;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
     schedule(static)
     for (int i = 0; i < npart; i++)
         begin_step(s, &P[i], next_bin(&P[i], par, s->tree.wake_bin[i]));
     count_bins(s, P, npart);
-    return note_bins(s, P, npart, par);
+    if (note_bins(s, P, npart, par))
+        return -1;
+    s->Dt = global_timestep(P, npart, par);
+    return 0;
+}
+
+int begin_first_steps(struct run_state *s, struct particle *P, int npart,
+                      const struct params *par)
+{
+    s->Woken = 0;
+    return assign_bins(s, P, npart, par);
 }
 
 /* A restart begins at an output, where every step ends: the bins come with the state. */
@@ -166,8 +196,8 @@ void resume_timeline(struct run_state *s, struct particle *P, int npart)
     bin_spread(s, &s->MinBin, &s->MaxBin);
 }
 
-/* A new output interval, ticks 0 .. TIMEBASE up to t_end; every step begins at its
- * tick 0, and the tree is rebuilt at its first step. */
+/* A new output interval of individual steps, ticks 0 .. TIMEBASE up to t_end; every
+ * step begins at its tick 0, and the tree is rebuilt at its first step. */
 static void begin_interval(struct run_state *s, struct particle *P, int npart, double t_end)
 {
     set_interval(s, s->Time, t_end - s->Time);
@@ -320,15 +350,40 @@ static int close_steps(struct run_state *s, struct particle *P, int npart,
     return report_unhealthy(s, P, npart, sick) || note_bins(s, P, npart, par);
 }
 
-/* From one output to the next (or until max_seconds have passed), a tick at a time. */
-int run_evolve(struct run_state *s, struct particle *P, int npart,
-               const struct params *par, double t_end, double max_seconds)
+/* Whether the output interval of `length` that begins now takes global steps: when
+ * they would update no more particles than the individual steps in the bins they
+ * begin it in, sum_b 2^b BinCount[b], times INDIVIDUAL_UPDATE_PRICE.  In the shock tube nearly every particle's step is
+ * near the shortest, and its bin, a power of 2 below it, takes more updates than the
+ * global step (4.75e6 against 4.28e6 at Ngrid 4000).  Only what a restart file holds
+ * decides, the bins and Dt (at an output the global step's): the same choice after a
+ * restart. */
+static int choose_steps(const struct run_state *s, int npart, double length)
+{
+    double individual = 0.0;
+    for (int b = 0; b <= TIMEBIN_MAX; b++)
+        individual += ldexp((double)s->BinCount[b], b);
+    return (double)npart * ceil(length / s->Dt) <= INDIVIDUAL_UPDATE_PRICE * individual;
+}
+
+/* An output interval of global steps (integrate.c), every particle active; at its end
+ * the bins of the next interval, as at the start. */
+static int run_global_interval(struct run_state *s, struct particle *P, int npart,
+                               const struct params *par, double t_end, double max_seconds)
+{
+    if (run_global_steps(s, P, npart, par, t_end, max_seconds))
+        return -1;
+    if (s->Time < t_end)
+        return 0; /* max_seconds passed: the interval goes on at the next call */
+    s->tree.global_steps = 0;
+    return assign_bins(s, P, npart, par);
+}
+
+/* The ticks of an output interval of individual steps; at its end, where every step
+ * ends and every particle was active, Dt is the global step's (choose_steps). */
+static int run_ticks(struct run_state *s, struct particle *P, int npart,
+                     const struct params *par, double t_end, double max_seconds)
 {
     double start = wall_seconds();
-    if (s->TiCurrent == TIMEBASE) {
-        begin_interval(s, P, npart, t_end);
-        open_steps(s, P, npart, par);
-    }
     while (s->TiCurrent < TIMEBASE) {
         long long next = s->TiNext;
         int rebuild = rebuild_due(s, npart);
@@ -345,7 +400,33 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
         if (wall_seconds() - start > max_seconds)
             break;
     }
+    if (s->TiCurrent == TIMEBASE)
+        s->Dt = global_timestep(P, npart, par);
     return 0;
+}
+
+/* From one output to the next (or until max_seconds have passed): at an output, where
+ * every step ends, the next interval's steps are chosen, global or individual. */
+int run_evolve(struct run_state *s, struct particle *P, int npart,
+               const struct params *par, double t_end, double max_seconds)
+{
+    if (s->TiCurrent == TIMEBASE) {
+        s->tree.global_steps = choose_steps(s, npart, t_end - s->Time);
+        if (s->tree.global_steps) {
+            s->TiCurrent = 0; /* the interval has begun */
+            s->NActive = npart;
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart) \
+    schedule(static)
+            for (int i = 0; i < npart; i++)
+                P[i].TimeBin = 0; /* the limiter reads no bin of the last interval */
+        } else {
+            begin_interval(s, P, npart, t_end);
+            open_steps(s, P, npart, par);
+        }
+    }
+    if (s->tree.global_steps)
+        return run_global_interval(s, P, npart, par, t_end, max_seconds);
+    return run_ticks(s, P, npart, par, t_end, max_seconds);
 }
 
 /* For the progress line and the tests: the particles updated in the last step, the

@@ -376,6 +376,9 @@ struct tree {
     unsigned char *needed;
     int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
     int *nsleeping;
+    /* an output interval of global steps (integrate_individual.c): every particle is
+     * active, and the density pass searches and sums as the global step's does */
+    int global_steps;
 #endif
 };
 
@@ -434,13 +437,14 @@ static inline int stored_neighbours(const struct tree *t, int i)
 #endif
 }
 
-/* The particles a loop is for, marked in tree order: with the global step every
- * particle (no marks, NULL); with individual steps the active ones (t->active) or, in
+/* The particles a loop is for, marked in tree order: with the global step (also in an
+ * interval of global steps of the individual steps) every particle (no marks, NULL);
+ * with individual steps the active ones (t->active) or, in
  * the second density pass, the sleeping neighbours it refreshes (t->needed, density.c). */
 static inline const unsigned char *active_marks(const struct tree *t)
 {
 #ifdef INDIVIDUAL_TIMESTEPS
-    return t->active;
+    return t->global_steps ? NULL : t->active;
 #else
     (void)t;
     return NULL;
@@ -453,14 +457,14 @@ static inline int is_marked(const unsigned char *marks, int i)
 }
 
 /* Whether particle i takes part in the present step, updated or read by an updated
- * one: every particle with the global step; with individual steps the active ones and
+ * one: every particle in a global step; with individual steps the active ones and
  * their sleeping force neighbours, marked by the density pass (struct tree: needed).
  * Only these are brought to the present: equation of state, h in the tree, packed
  * force input. */
 static inline int is_current(const struct tree *t, int i)
 {
 #ifdef INDIVIDUAL_TIMESTEPS
-    return t->active[i] || t->needed[i];
+    return t->global_steps || t->active[i] || t->needed[i];
 #else
     (void)t;
     (void)i;
@@ -518,13 +522,13 @@ void update_viscosity_switch(struct particle *P, int npart, const struct params 
 
 /* ---- timestep.c ---- */
 double particle_timestep(const struct particle *p, const struct params *par);
+double global_timestep(const struct particle *P, int npart, const struct params *par);
 #ifdef INDIVIDUAL_TIMESTEPS
 long long timestep_bin(double dt, const struct params *par);
 void limit_neighbours(const struct tree *t, const struct particle *P, int i,
                       const int *ngb, int n, const int *more, int m,
                       const struct params *par);
 #else
-double global_timestep(const struct particle *P, int npart, const struct params *par);
 /* The global step needs no limiter. */
 static inline void limit_neighbours(const struct tree *t, const struct particle *P, int i,
                                     const int *ngb, int n, const int *more, int m,
@@ -582,6 +586,9 @@ int run_resume(struct run_state *s, struct particle *P, int npart, double time,
                long long step, double dt, long long updates);
 int run_evolve(struct run_state *s, struct particle *P, int npart,
                const struct params *par, double t_end, double max_seconds);
+/* the global step's loop (integrate.c), which the individual steps also take */
+int run_global_steps(struct run_state *s, struct particle *P, int npart,
+                     const struct params *par, double t_end, double max_seconds);
 void run_free(struct run_state *s);
 void run_time_bins(const struct run_state *s, int *nactive, int *min_bin, int *max_bin,
                    long long *woken);

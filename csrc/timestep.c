@@ -104,7 +104,8 @@ void limit_neighbours(const struct tree *t, const struct particle *P, int i,
     raise_bins(t, ngb, n, next - TIMEBIN_LIMIT);
     raise_bins(t, more, m, next - TIMEBIN_LIMIT);
 }
-#else
+#endif
+
 double global_timestep(const struct particle *P, int npart, const struct params *par)
 {
     double dt = INFINITY;
@@ -115,4 +116,3 @@ double global_timestep(const struct particle *P, int npart, const struct params 
         dt = fmin(dt, particle_timestep(&P[i], par));
     return dt;
 }
-#endif

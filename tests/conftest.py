@@ -5,17 +5,47 @@ under tests/.builds (sph.variants.Build), never touching the user's in-place bui
 build first on PYTHONPATH, and whose `module()` imports its extension in this process
 (under a name of its own, so several variants can be loaded side by side).
 """
+import functools
 import os
 
 import pytest
 
 from sph.params import read_params, write_params
-from sph.variants import ROOT, built  # noqa: F401  (ROOT is used by test modules)
+from sph.variants import ROOT, Build, built  # noqa: F401  (ROOT is used by test modules)
+
+# The tube with individual steps takes the global step in every output interval by
+# itself, as its bins would take more updates (csrc/integrate_individual.c,
+# choose_steps); the tests of the individual steps' own machinery in 1-D build with
+# this, which never chooses the global step.
+NEVER_GLOBAL = "-DINDIVIDUAL_UPDATE_PRICE=0"
+
 
 @pytest.fixture(scope="session")
 def build():
     """build(opt, systype="with_omp") -> a compiled Build, compiled once per session."""
     return built
+
+
+@functools.lru_cache(maxsize=None)
+def built_with_cflags(opt, cflags, folder):
+    """Build(opt) compiled with CFLAGS `cflags` (setuptools appends them to its own) in
+    tests/.builds/`folder`, once per process."""
+    old = os.environ.get("CFLAGS")
+    os.environ["CFLAGS"] = cflags
+    try:
+        return Build(opt, base=os.path.join(ROOT, "tests", ".builds", folder)).ensure()
+    finally:
+        if old is None:
+            del os.environ["CFLAGS"]
+        else:
+            os.environ["CFLAGS"] = old
+
+
+@pytest.fixture(scope="session")
+def build_individual():
+    """build_individual(opt) -> a build with individual steps in every output interval
+    (NEVER_GLOBAL)."""
+    return lambda opt: built_with_cflags(opt, NEVER_GLOBAL, "never-global")
 
 
 def write_param(folder, name, **values):

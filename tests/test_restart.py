@@ -189,7 +189,9 @@ def test_restart_kh_gsph_wendland_bit_for_bit(build, tmp_path):
 # Individual time steps: the bins come with the restart state (every output is a tick
 # where all steps end), and so do the fields a sleeping particle's neighbours read.
 INDIVIDUAL_CASES = {
+    # the tube chooses the global step in every interval; "-steps" never does (conftest)
     "1d": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", SHOCKTUBE, 5, 10),
+    "1d-steps": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", SHOCKTUBE, 5, 10),
     "2d-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                    scene_params("kh/kh3.param", "REDUCEVISC AC", Ngrid=32, MaxTime=0.3),
                    1, 3),
@@ -209,12 +211,14 @@ INDIVIDUAL_CASES = {
                  scene_params("kh/kh_mcnally_cd.param", "TWO_D_KH CULLEN_DEHNEN AC",
                               Ngrid=24, MaxTime=0.15), 1, 3),
 }
+NEVER_GLOBAL_CASES = {"1d-steps", "1d-iad"}
 
 
 @pytest.mark.parametrize("case", list(INDIVIDUAL_CASES))
-def test_restart_individual_timesteps_bit_for_bit(build, tmp_path, case):
+def test_restart_individual_timesteps_bit_for_bit(build, build_individual, tmp_path, case):
     opt, values, restart_k, last_k = INDIVIDUAL_CASES[case]
-    full, cut = assert_restart_identical(build(opt), tmp_path, values, restart_k, last_k)
+    variant = build_individual(opt) if case in NEVER_GLOBAL_CASES else build(opt)
+    full, cut = assert_restart_identical(variant, tmp_path, values, restart_k, last_k)
     log = values["OutputFileBase"] + "_conservation.txt"
     assert read_bytes(os.path.join(str(full), log)) == read_bytes(os.path.join(str(cut), log))
 

@@ -55,7 +55,9 @@ CASES = {
     "2d-kh-gsph": ("-DTWO_D_KH -DGSPH -DOMP=2", KH_GSPH),
     "2d-kh-gsph-wendland": ("-DTWO_D_KH -DGSPH -DWENDLAND_C4 -DOMP=2", KH_GSPH_WENDLAND),
     "3d-sedov-gsph": ("-DTHREE_D_SEDOV -DGSPH -DOMP=2", SEDOV_GSPH),
+    # the tube chooses the global step in every interval; "-steps" never does (conftest)
     "1d-individual": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
+    "1d-individual-steps": ("-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2", TUBE),
     "2d-kh-individual-visc-ac": ("-DTWO_D_KH -DREDUCEVISC -DAC -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                                  KH),
     "3d-sedov-individual": ("-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2", SEDOV_PLAIN),
@@ -70,6 +72,7 @@ CASES = {
     "1d-cd-individual": ("-DONE_D_SHOCKTUBE -DCULLEN_DEHNEN -DINDIVIDUAL_TIMESTEPS -DOMP=2",
                          TUBE_CD),
 }
+NEVER_GLOBAL_CASES = {"1d-individual-steps", "1d-individual-iad", "1d-cd-individual"}
 
 
 def outputs(folder, base):
@@ -98,9 +101,9 @@ def run_outputs(variant, folder, params, threads):
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_one_and_two_threads_bit_identical(build, tmp_path, case):
+def test_one_and_two_threads_bit_identical(build, build_individual, tmp_path, case):
     opt, params = CASES[case]
-    variant = build(opt)
+    variant = build_individual(opt) if case in NEVER_GLOBAL_CASES else build(opt)
     one, two = (run_outputs(variant, str(tmp_path / str(n)), params, n) for n in (1, 2))
     for name in one:
         assert one[name] == two[name], name

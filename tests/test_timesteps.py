@@ -13,10 +13,9 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT, SHOCKTUBE, scene_params, write_param
+from conftest import ROOT, SHOCKTUBE, built_with_cflags, scene_params, write_param
 from sph import compare
 from sph.snapshot import read_snapshot
-from sph.variants import Build
 
 SEDOV_IND = "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2"
 TUBE_IND = "-DONE_D_SHOCKTUBE -DINDIVIDUAL_TIMESTEPS -DOMP=2"
@@ -28,18 +27,10 @@ TIMEBASE = 2 ** 52  # ticks per output interval (csrc/sph.h)
 
 
 @pytest.fixture(scope="module")
-def no_limiter(tmp_path_factory):
+def no_limiter():
     """The individual-step Sedov build with the limiter off: TIMEBIN_LIMIT 60 lets a
     particle step 2^60 times longer than its neighbours, so nothing is ever woken."""
-    old = os.environ.get("CFLAGS")
-    os.environ["CFLAGS"] = "-DTIMEBIN_LIMIT=60"
-    try:
-        return Build(SEDOV_IND, base=os.path.join(ROOT, "tests", ".builds", "no-limiter")).ensure()
-    finally:
-        if old is None:
-            del os.environ["CFLAGS"]
-        else:
-            os.environ["CFLAGS"] = old
+    return built_with_cflags(SEDOV_IND, "-DTIMEBIN_LIMIT=60", "no-limiter")
 
 
 def run_sedov(variant, folder, values=SEDOV):
@@ -145,8 +136,43 @@ def test_every_output_is_a_synchronisation_point(build):
         assert lo < hi and fewest < n // 4, (lo, hi, fewest)
 
 
-def test_shock_tube_energy_and_momentum(build, tmp_path):
-    """The shock tube (Ngrid 400) with individual steps: the L1 errors those of the
+def last_output_line(result, key):
+    """A number from the last output's line: "step", or with individual steps "updates"."""
+    return int(result.stdout.strip().splitlines()[-1].split(key)[1].split()[0])
+
+
+def test_the_tube_takes_the_global_step_by_itself(build, build_individual, tmp_path):
+    """In the tube nearly every particle's step is near the shortest, and its bin, a
+    power of 2 below its step, makes the individual steps update more particles than
+    the global step (at Ngrid 400 56085 against 45500).  So every output interval
+    takes the global step, and the run is the global step's build's, bit for bit: the
+    snapshots' numbers and the conservation log (only the headers name the options)."""
+    runs = {}
+    for name, variant in (("global", build("-DONE_D_SHOCKTUBE -DOMP=2")),
+                          ("chosen", build(TUBE_IND)), ("individual", build_individual(TUBE_IND))):
+        folder = str(tmp_path / name)
+        os.makedirs(folder)
+        write_param(folder, "shocktube.param", **SHOCKTUBE)
+        result = variant.run("shocktube.param", folder)
+        assert result.returncode == 0, result.stderr
+        numbers = {}
+        for f in sorted(os.listdir(folder)):
+            if f.endswith(".txt"):
+                with open(os.path.join(folder, f)) as text:
+                    numbers[f] = [line for line in text if not line.startswith("#")]
+        runs[name] = dict(result=result, numbers=numbers)
+    assert len(runs["global"]["numbers"]) == 12  # outputs 0..10 and the log
+    assert runs["chosen"]["numbers"] == runs["global"]["numbers"]
+    steps = last_output_line(runs["global"]["result"], "step")
+    assert last_output_line(runs["chosen"]["result"], "step") == steps
+    npart = len(runs["global"]["numbers"]["shocktube_0.txt"])
+    assert last_output_line(runs["chosen"]["result"], "updates") == steps * npart
+    assert last_output_line(runs["individual"]["result"], "updates") > steps * npart
+
+
+def test_shock_tube_energy_and_momentum(build, build_individual, tmp_path):
+    """The shock tube (Ngrid 400) with individual steps in every interval (the build
+    would choose the global step here by itself): the L1 errors those of the
     global step within 10% (measured: rho 8.76e-3 against 8.75e-3, v 1.344e-2 against
     1.336e-2, P 1.130e-2 against 1.131e-2), and what the method keeps: with
     individual steps a pair's forces act at different times on its two particles, so
@@ -154,11 +180,12 @@ def test_shock_tube_energy_and_momentum(build, tmp_path):
     (3e-16).  Measured: momentum changes by 2.1e-4 of sum m|v|, energy by 1.4e-4;
     the tolerances are 10 and 7 times that."""
     results = {}
-    for name, opt in (("global", "-DONE_D_SHOCKTUBE -DOMP=2"), ("individual", TUBE_IND)):
+    for name, variant in (("global", build("-DONE_D_SHOCKTUBE -DOMP=2")),
+                          ("individual", build_individual(TUBE_IND))):
         folder = str(tmp_path / name)
         os.makedirs(folder)
         write_param(folder, "shocktube.param", **SHOCKTUBE)
-        result = build(opt).run("shocktube.param", folder)
+        result = variant.run("shocktube.param", folder)
         assert result.returncode == 0, result.stderr
         cols = read_snapshot(os.path.join(folder, "shocktube_10.txt"))[1]
         errors = compare.l1_1d(cols, read_snapshot(os.path.join(ROOT, "shocktube", "solution.txt"))[1])
@@ -180,12 +207,12 @@ def test_shock_tube_energy_and_momentum(build, tmp_path):
     (dict(CourantFac=2.0), "total energy has changed"),
     (dict(Gamma=1666.666666666667), "check 'a field or the energy is NaN or Inf' failed at step 0"),
 ], ids=["CourantFac2", "Gamma1666"])
-def test_stress_cases_stop_with_their_cause(build, tmp_path, change, phrase):
+def test_stress_cases_stop_with_their_cause(build_individual, tmp_path, change, phrase):
     """Two of the stress matrix's cases with individual steps: the run stops naming the
     cause, as with the global step (a NaN also collapses a step: the health check is
     asked first, so the message names the NaN, not the step)."""
     write_param(str(tmp_path), "shocktube.param", **dict(SHOCKTUBE, **change))
-    result = build(TUBE_IND).run("shocktube.param", str(tmp_path))
+    result = build_individual(TUBE_IND).run("shocktube.param", str(tmp_path))
     assert result.returncode == 1, result.stderr
     assert "sph: run stopped:" in result.stderr and phrase in result.stderr, result.stderr
     assert os.path.exists(os.path.join(str(tmp_path), "shocktube_crash.txt"))

@@ -89,10 +89,10 @@ def test_alpha_stays_low_in_a_pure_shear_flow(build):
         assert a_mm.min() >= KH_MM_PARAMS["MinAlpha"], t
 
 
-def run_tube(build, opt, folder):
+def run_tube(variant, folder):
     os.makedirs(folder, exist_ok=True)
     write_param(folder, "shock_cd.param", **TUBE_CD_PARAMS)
-    result = build(opt).run("shock_cd.param", folder)
+    result = variant.run("shock_cd.param", folder)
     assert result.returncode == 0, result.stderr
     return folder
 
@@ -115,10 +115,12 @@ def free_end_reach(t):
 
 
 @pytest.fixture(scope="module")
-def tubes(build, tmp_path_factory):
-    """The tube's run folders with the global and with individual steps."""
-    return {name: run_tube(build, opt, str(tmp_path_factory.mktemp(name)))
-            for name, opt in (("global", TUBE_CD), ("individual", TUBE_CD_IT))}
+def tubes(build, build_individual, tmp_path_factory):
+    """The tube's run folders with the global and with individual steps (in every
+    interval: the build would choose the global step here, conftest)."""
+    return {name: run_tube(variant, str(tmp_path_factory.mktemp(name)))
+            for name, variant in (("global", build(TUBE_CD)),
+                                  ("individual", build_individual(TUBE_CD_IT)))}
 
 
 @pytest.mark.parametrize("steps", ["global", "individual"])
