@@ -132,20 +132,22 @@ static void sum_constraint(const struct density_input *in, const struct ngb_list
  * over its whole step (2.75 sums per particle): the steps take g and dg/dh alone, and
  * the rest are summed once at the end, a second pass over the candidates
  * (newton_step_converged). */
-static inline void newton_sums(const struct tree *t, int i, const struct ngb_list *list,
-                               const double *r, double h, struct neighbour_sums *s)
+static inline void newton_sums(int individual, const struct density_input *in, int i,
+                               const struct ngb_list *list, const double *r, double h,
+                               struct neighbour_sums *s)
 {
-    if (individual_pass(t))
-        sum_constraint(t->density, list, r, h, s);
+    if (individual)
+        sum_constraint(in, list, r, h, s);
     else
-        sum_neighbours(t->density, i, list, r, h, s);
+        sum_neighbours(in, i, list, r, h, s);
 }
 
-static inline void final_sums(const struct tree *t, int i, const struct ngb_list *list,
-                              const double *r, double h, struct neighbour_sums *s)
+static inline void final_sums(int individual, const struct density_input *in, int i,
+                              const struct ngb_list *list, const double *r, double h,
+                              struct neighbour_sums *s)
 {
-    if (individual_pass(t))
-        sum_neighbours(t->density, i, list, r, h, s);
+    if (individual)
+        sum_neighbours(in, i, list, r, h, s);
 }
 
 /* With individual steps the Newton steps take g and dg/dh alone, so that a Newton
@@ -155,9 +157,9 @@ static inline void final_sums(const struct tree *t, int i, const struct ngb_list
  * before the final sums (Sedov 32^3: 30% fewer instructions in the Newton steps' sums,
  * 4.8% fewer in the run).  With the global step the sums at the new h are those of
  * the next step: nothing to save. */
-static inline int newton_step_converged(const struct tree *t, double next, double h)
+static inline int newton_step_converged(int individual, double next, double h)
 {
-    return individual_pass(t) && fabs(next - h) <= H_STEP_DONE * h;
+    return individual && fabs(next - h) <= H_STEP_DONE * h;
 }
 
 /* Replace the list's squared distances by distances, in place: every use below
@@ -181,14 +183,16 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     double h = P[i].Hsml, lo = 0.0, hi = INFINITY;
     double radius = SEARCH_MARGIN * h;
     double *r = neighbour_distances(&w->list);
+    const struct density_input *in = t->density;
+    const int individual = individual_pass(t);
     int iter = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            newton_sums(t, i, &w->list, r, h, s);
+            newton_sums(individual, in, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
             if (fabs(g) <= H_TOLERANCE * target) {
-                final_sums(t, i, &w->list, r, h, s);
+                final_sums(individual, in, i, &w->list, r, h, s);
                 return 0;
             }
             if (g < 0.0)
@@ -198,9 +202,9 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             double next = dg > 0.0 ? h - g / dg : 2.0 * h;
             if (!(next > lo && next < hi)) { /* Newton left the bracket: bisect */
                 next = isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * h;
-            } else if (newton_step_converged(t, next, h) && next < radius) {
+            } else if (newton_step_converged(individual, next, h) && next < radius) {
                 P[i].Hsml = next; /* the sums at it are taken once, below */
-                final_sums(t, i, &w->list, r, next, s);
+                final_sums(individual, in, i, &w->list, r, next, s);
                 return 0;
             }
             h = next;
@@ -208,11 +212,11 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
                 break; /* outside the gathered neighbours: gather again */
         }
         radius = SEARCH_MARGIN * h;
-        if (ngb_gather(t, P[i].Pos, radius, individual_pass(t), &w->single, &w->list))
+        if (ngb_gather(t, P[i].Pos, radius, individual, &w->single, &w->list))
             return -2;
         r = neighbour_distances(&w->list);
     }
-    final_sums(t, i, &w->list, r, P[i].Hsml, s);
+    final_sums(individual, in, i, &w->list, r, P[i].Hsml, s);
     return -1;
 }
 
@@ -333,8 +337,8 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
     t->ngather[i] = n;
     P[i].NumNgb = n + 1; /* i is in its own list: r = 0 */
 #ifdef INDIVIDUAL_TIMESTEPS
-    int m = n;
-    for (int k = 0; k < list->n && individual_pass(t); k++) {
+    int m = n, sleepers = individual_pass(t); /* in a global step none sleeps */
+    for (int k = 0; k < list->n && sleepers; k++) {
         int j = list->idx[k];
         double r = list->r2[k];
         if (t->active[j])
