@@ -456,6 +456,7 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
     reduction(| : nomem)
     {
         struct ngb_work *w = ngb_thread_work(t);
+        const int limit = limiting(t);
 #pragma omp for schedule(static)
         for (int i = 0; i < npart; i++)
             if (is_current(t, i)) /* the others are not read */
@@ -475,7 +476,8 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                 const int *scatter = &t->scatter[t->scatter_start[k]];
                 int nscatter = t->scatter_start[k + 1] - t->scatter_start[k];
                 force_on(&P[i], in, i, gather, ngather, scatter, nscatter, par);
-                limit_neighbours(t, P, i, gather, ngather, scatter, nscatter, par);
+                if (limit)
+                    limit_neighbours(t, P, i, gather, ngather, scatter, nscatter, par);
             }
         } else {
 #pragma omp for schedule(dynamic, 2)
@@ -499,7 +501,8 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                     }
                     drop_self(&w->list, i);
                     force_on(&P[i], in, i, w->list.idx, w->list.n, NULL, 0, par);
-                    limit_neighbours(t, P, i, w->list.idx, w->list.n, NULL, 0, par);
+                    if (limit)
+                        limit_neighbours(t, P, i, w->list.idx, w->list.n, NULL, 0, par);
                 }
             }
         }

@@ -260,6 +260,7 @@ int run_global_steps(struct run_state *s, struct particle *P, int npart,
         if (build_tree(s, P, npart))
             return -1;
         mark_all_active(s, npart);
+        s->tree.final_step = nsteps <= 1.0;
         if (compute_forces(s, P, npart, par))
             return -1;
         kick(P, npart, par, 0.5 * dt);

@@ -377,9 +377,11 @@ struct tree {
     int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
     int *nsleeping;
     /* an output interval of global steps (integrate_individual.c): every particle is
-     * active, and the density pass searches and sums as the global step's does */
+     * active, and the density pass searches and sums as the global step's does; the
+     * limiter's bins are needed from its last step only (final_step) */
     int global_steps;
 #endif
+    int final_step; /* the global step that lands on the output time (integrate.c) */
 };
 
 /* t->xh holds, in tree order, DIM arrays of coordinates and one of h (SoA), which the
@@ -537,6 +539,20 @@ static inline void limit_neighbours(const struct tree *t, const struct particle 
     (void)t, (void)P, (void)i, (void)ngb, (void)n, (void)more, (void)m, (void)par;
 }
 #endif
+
+/* Whether this force pass sets the limiter's bins: with individual steps, but in an
+ * interval of global steps only in its last step, whose bins the next interval
+ * begins with (in the shock tube at Ngrid 4000 the limiter of the other steps took 6%
+ * of the instructions). */
+static inline int limiting(const struct tree *t)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return !t->global_steps || t->final_step;
+#else
+    (void)t;
+    return 0;
+#endif
+}
 
 /* ---- integrate.c: kick-drift-kick leapfrog between outputs, and what the individual
  * time steps share with it; integrate_individual.c: the individual time steps ---- */

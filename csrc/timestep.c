@@ -78,7 +78,8 @@ static inline void raise_bin(int *bin, int least)
  * theirs, and theirs at most 2^TIMEBIN_LIMIT times the one i is about to take (from
  * its own criterion and the first condition).  A sleeping neighbour whose wake_bin so
  * rises above its bin is woken at the end of this step (integrate_individual.c,
- * Durier & Dalla Vecchia 2012). */
+ * Durier & Dalla Vecchia 2012).  In an interval of global steps only its last step
+ * calls this (sph.h: limiting). */
 /* The shortest bin (largest number) among the n particles idx[], at least `most`. */
 static long long shortest_bin(const struct tree *t, const int *idx, int n, long long most)
 {
