@@ -223,6 +223,43 @@ def test_restart_individual_timesteps_bit_for_bit(build, build_individual, tmp_p
     assert read_bytes(os.path.join(str(full), log)) == read_bytes(os.path.join(str(cut), log))
 
 
+# The slides' KH at Ngrid 24 with individual steps takes individual steps in the
+# intervals to t = 0.1, 0.4 and 0.5 and the global step in those to 0.2 and 0.3 (the
+# global step would update no more particles there: csrc/integrate_individual.c,
+# choose_steps)
+KH_MIXED = scene_params("kh/kh.param", Ngrid=24, MaxTime=0.5)
+
+
+def interval_kinds(stdout, npart):
+    """For each output interval, "global" when every step updated every particle."""
+    kinds, last = [], (0, 0)
+    for line in stdout.splitlines():
+        if line.startswith("t = ") and "updates" in line:
+            now = (int(line.split("step")[1].split()[0]), int(line.split("updates")[1].split()[0]))
+            if now[0] > last[0]:
+                steps, updates = now[0] - last[0], now[1] - last[1]
+                kinds.append("global" if updates == steps * npart else "individual")
+            last = now
+    return kinds
+
+
+@pytest.mark.parametrize("restart_k", [1, 3])
+def test_restart_between_global_and_individual_intervals(build, tmp_path, restart_k):
+    """A restart at an output before an interval of global steps (1) and after one (3)
+    continues bit for bit: the choice of the next interval's steps is made from what
+    the restart file holds (the bins and dt), and after a global interval the bins are
+    those its last step gave."""
+    variant = build("-DTWO_D_KH -DINDIVIDUAL_TIMESTEPS -DOMP=2")
+    full, cut = assert_restart_identical(variant, tmp_path, KH_MIXED, restart_k, 5)
+    with open(os.path.join(str(full), "kh_0.txt")) as f:
+        npart = sum(1 for line in f if not line.startswith("#"))
+    result = run(variant, full, "kh.param")
+    assert interval_kinds(result.stdout, npart) == \
+        ["individual", "global", "global", "individual", "individual"]
+    log = "kh_conservation.txt"
+    assert read_bytes(os.path.join(str(full), log)) == read_bytes(os.path.join(str(cut), log))
+
+
 @pytest.fixture(scope="module")
 def finished_tube(build, tmp_path_factory):
     folder = tmp_path_factory.mktemp("finished_tube")
