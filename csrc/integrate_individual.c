@@ -352,17 +352,30 @@ static int close_steps(struct run_state *s, struct particle *P, int npart,
 
 /* Whether the output interval of `length` that begins now takes global steps: when
  * they would update no more particles than the individual steps in the bins they
- * begin it in, sum_b 2^b BinCount[b], times INDIVIDUAL_UPDATE_PRICE.  In the shock tube nearly every particle's step is
- * near the shortest, and its bin, a power of 2 below it, takes more updates than the
- * global step (4.75e6 against 4.28e6 at Ngrid 4000).  Only what a restart file holds
- * decides, the bins and Dt (at an output the global step's): the same choice after a
- * restart. */
+ * begin it in, sum_b 2^b BinCount[b], times INDIVIDUAL_UPDATE_PRICE.  In the shock
+ * tube nearly every particle's step is near the shortest, and its bin, a power of 2
+ * below it, takes more updates than the global step (4.75e6 against 4.28e6 at Ngrid
+ * 4000).  Only what a restart file holds decides, the bins and Dt (at an output the
+ * global step's): the same choice after a restart. */
 static int choose_steps(const struct run_state *s, int npart, double length)
 {
     double individual = 0.0;
     for (int b = 0; b <= TIMEBIN_MAX; b++)
         individual += ldexp((double)s->BinCount[b], b);
     return (double)npart * ceil(length / s->Dt) <= INDIVIDUAL_UPDATE_PRICE * individual;
+}
+
+/* An output interval of global steps begins: every particle is in bin 0 during it, so
+ * that the limiter of its last step reads no bin of the last interval (as at the
+ * start, run_init). */
+static void begin_global_interval(struct run_state *s, struct particle *P, int npart)
+{
+    s->TiCurrent = 0; /* the interval has begun */
+    s->NActive = npart;
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart) \
+    schedule(static)
+    for (int i = 0; i < npart; i++)
+        P[i].TimeBin = 0;
 }
 
 /* An output interval of global steps (integrate.c), every particle active; at its end
@@ -413,12 +426,7 @@ int run_evolve(struct run_state *s, struct particle *P, int npart,
     if (s->TiCurrent == TIMEBASE) {
         s->tree.global_steps = choose_steps(s, npart, t_end - s->Time);
         if (s->tree.global_steps) {
-            s->TiCurrent = 0; /* the interval has begun */
-            s->NActive = npart;
-#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart) \
-    schedule(static)
-            for (int i = 0; i < npart; i++)
-                P[i].TimeBin = 0; /* the limiter reads no bin of the last interval */
+            begin_global_interval(s, P, npart);
         } else {
             begin_interval(s, P, npart, t_end);
             open_steps(s, P, npart, par);

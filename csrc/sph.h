@@ -381,7 +381,8 @@ struct tree {
      * limiter's bins are needed from its last step only (final_step) */
     int global_steps;
 #endif
-    int final_step; /* the global step that lands on the output time (integrate.c) */
+    int final_step; /* the global step that lands on the output time (integrate.c; read
+                       by the individual steps' limiter, limiting below) */
 };
 
 /* t->xh holds, in tree order, DIM arrays of coordinates and one of h (SoA), which the

@@ -74,6 +74,14 @@ KH_PLAIN = "-DTWO_D_KH -DOMP=2"
 SEDOV_PLAIN = "-DTHREE_D_SEDOV -DOMP=2"
 
 
+def output_number(line, key):
+    """The integer after `key` in an output line of a run ("t = ... step 182 ...
+    updates 45500 woken 0 ..."); None when the line has no such key."""
+    if f" {key} " not in line:
+        return None
+    return int(line.split(f" {key} ")[1].split()[0])
+
+
 def assert_clean(result):
     """No Python traceback reaches the user."""
     assert "Traceback" not in result.stderr, result.stderr

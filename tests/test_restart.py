@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import (KH_PLAIN, ONE_D_AC, PLAIN, SHOCK_AC, SHOCKTUBE,
-                      assert_one_error_line, scene_params, write_param)
+                      assert_one_error_line, output_number, scene_params, write_param)
 from sph.snapshot import read_snapshot
 
 
@@ -235,7 +235,7 @@ def interval_kinds(stdout, npart):
     kinds, last = [], (0, 0)
     for line in stdout.splitlines():
         if line.startswith("t = ") and "updates" in line:
-            now = (int(line.split("step")[1].split()[0]), int(line.split("updates")[1].split()[0]))
+            now = (output_number(line, "step"), output_number(line, "updates"))
             if now[0] > last[0]:
                 steps, updates = now[0] - last[0], now[1] - last[1]
                 kinds.append("global" if updates == steps * npart else "individual")

@@ -15,8 +15,7 @@ import subprocess
 
 import pytest
 
-from conftest import ROOT, SHOCK_AC, SHOCKTUBE, scene_params, write_param
-from sph.variants import Build
+from conftest import SHOCK_AC, SHOCKTUBE, built_with_cflags, scene_params, write_param
 
 KH = scene_params("kh/kh3.param", "REDUCEVISC AC", OutputFileBase="kh", Ngrid=96,
                   MaxTime=0.1, DtOutput=0.05)
@@ -128,13 +127,13 @@ def uses_ymm_registers(variant):
 @pytest.mark.skipif(not machine_has_avx2(),
                     reason="no AVX2 here: -march=native would build the SSE2 code again")
 @pytest.mark.parametrize("case", ["2d-kh-visc-ac", "3d-sedov-visc-ac"])
-def test_wider_vectors_give_the_same_bits(build, tmp_path, monkeypatch, case):
+def test_wider_vectors_give_the_same_bits(build, tmp_path, case):
     opt, params = CASES[case]
     default = build(opt)
     # setuptools appends CFLAGS to its flags; on some CPUs (AMD Zen 1) gcc's native
     # tuning prefers 128-bit vectors, so the width is asked for as well
-    monkeypatch.setenv("CFLAGS", "-march=native -mprefer-vector-width=256")
-    native = Build(opt, base=os.path.join(ROOT, "tests", ".builds", "march-native-256")).ensure()
+    native = built_with_cflags(opt, "-march=native -mprefer-vector-width=256",
+                               "march-native-256")
     if shutil.which("objdump"):  # the flag arrived: the native build uses AVX registers
         assert uses_ymm_registers(native) and not uses_ymm_registers(default)
     plain = run_outputs(default, str(tmp_path / "sse2"), params, 2)

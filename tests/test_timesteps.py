@@ -13,7 +13,8 @@ import os
 import numpy as np
 import pytest
 
-from conftest import ROOT, SHOCKTUBE, built_with_cflags, scene_params, write_param
+from conftest import (ROOT, SHOCKTUBE, built_with_cflags, output_number, scene_params,
+                      write_param)
 from sph import compare
 from sph.snapshot import read_snapshot
 
@@ -46,7 +47,7 @@ def run_sedov(variant, folder, values=SEDOV):
     log = np.loadtxt(os.path.join(folder, "sedov_conservation.txt"), ndmin=2)
     last = result.stdout.strip().splitlines()[-1]
     return dict(errors, half_max=radius["half_max"] / r_s - 1.0, energy=log[-1, -1],
-                woken=int(last.split("woken")[1].split()[0]) if "woken" in last else None)
+                woken=output_number(last, "woken"))
 
 
 def test_limiter_and_wakeups_keep_the_blast_right(build, no_limiter, tmp_path):
@@ -138,7 +139,7 @@ def test_every_output_is_a_synchronisation_point(build):
 
 def last_output_line(result, key):
     """A number from the last output's line: "step", or with individual steps "updates"."""
-    return int(result.stdout.strip().splitlines()[-1].split(key)[1].split()[0])
+    return output_number(result.stdout.strip().splitlines()[-1], key)
 
 
 def test_the_tube_takes_the_global_step_by_itself(build, build_individual, tmp_path):
