@@ -33,10 +33,9 @@
 /* Whether this is the individual steps' density pass, with particles asleep and an
  * active particle's h predicted over its whole step, or the global step's, which a
  * build with individual steps also takes in an output interval of global steps
- * (integrate_individual.c).  The individual steps' candidates include the j with
- * r_ij < h_j (the tree's scatter search): the sleeping ones among them are force
- * neighbours of i that keep no list of their own (keep_neighbours).  They are beyond
- * h_i and add zeros to the sums. */
+ * (integrate_individual.c).  The individual steps' candidates include the sleeping j
+ * with r_ij < h_j (REACH_SLEEPING, sph.h): force neighbours of i that keep no list of
+ * their own (keep_neighbours).  Those beyond h_i add zeros to the sums. */
 static inline int individual_pass(const struct tree *t)
 {
 #ifdef INDIVIDUAL_TIMESTEPS
@@ -58,9 +57,10 @@ struct neighbour_sums {
 
 /* The sums over the gathered neighbours (r[k] their distances) at a trial h, in the
  * dimensionless w(u), w'(u); the factors of h are applied once, in set_density.
- * w = w' = 0 from u = 1 on, so the candidates beyond h add exact zeros: each Newton
- * step's sums are those over the neighbours inside h, and the last step's give the
- * density without a further pass. */
+ * w = w' = 0 from u = 1 on, so the candidates beyond h would add exact zeros and are
+ * skipped (about a tenth of them: the search margin, and with individual steps the
+ * sleeping j that reach i): each Newton step's sums are those over the neighbours
+ * inside h, and the last step's give the density without a further pass. */
 static void sum_neighbours(const struct density_input *in, int i,
                            const struct ngb_list *list, const double *r, double h,
                            struct neighbour_sums *s)
@@ -73,8 +73,11 @@ static void sum_neighbours(const struct density_input *in, int i,
     double curl[3] = {0.0, 0.0, 0.0};
 #endif
     for (int k = 0; k < list->n; k++) {
+        double u = r[k] * hinv;
+        if (u >= 1.0)
+            continue; /* w = w' = 0: it would add exact zeros */
         const struct density_input *pj = &in[list->idx[k]];
-        double u = r[k] * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
+        double w = kernel_shape(u), dw = kernel_shape_deriv(u);
         sum_w += pj->Mass * w;
         dg -= pj->Mass * dw * u * hinv;
         sum_dh += pj->Mass * (DIM * w + u * dw);
@@ -117,8 +120,11 @@ static void sum_constraint(const struct density_input *in, const struct ngb_list
 {
     double hinv = 1.0 / h, sum_w = 0.0, dg = 0.0;
     for (int k = 0; k < list->n; k++) {
+        double u = r[k] * hinv;
+        if (u >= 1.0)
+            continue; /* as in sum_neighbours */
         const struct density_input *pj = &in[list->idx[k]];
-        double u = r[k] * hinv, w = kernel_shape(u), dw = kernel_shape_deriv(u);
+        double w = kernel_shape(u), dw = kernel_shape_deriv(u);
         sum_w += pj->Mass * w;
         dg -= pj->Mass * dw * u * hinv;
     }
@@ -177,7 +183,8 @@ static double *neighbour_distances(struct ngb_list *list)
  * *s; returns 0 on convergence, -1 if the iteration did not converge (h and *s then
  * those of the last iterate), -2 when out of memory. */
 static int solve_hsml(struct particle *P, int i, const struct params *par,
-                      const struct tree *t, struct ngb_work *w, struct neighbour_sums *s)
+                      const struct tree *t, enum reach reach, struct ngb_work *w,
+                      struct neighbour_sums *s)
 {
     double target = P[i].Mass * par->Nngb / (VOLUME_FACTOR * KERNEL_NORM);
     double h = P[i].Hsml, lo = 0.0, hi = INFINITY;
@@ -212,7 +219,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
                 break; /* outside the gathered neighbours: gather again */
         }
         radius = SEARCH_MARGIN * h;
-        if (ngb_gather(t, P[i].Pos, radius, individual, &w->single, &w->list))
+        if (ngb_gather(t, P[i].Pos, radius, reach, &w->single, &w->list))
             return -2;
         r = neighbour_distances(&w->list);
     }
@@ -416,21 +423,22 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
             if (is_marked(marks, i))
                 radius = MAX(radius, SEARCH_MARGIN * P[i].Hsml);
         marked_bounds(t, marks, group, centre, half, &hmax);
-        int scatter = keep && individual_pass(t); /* the halo keeps no lists: gather only */
-        if (ngb_collect(t, centre, half, radius, scatter, &w->group)) {
+        /* the halo keeps no lists: gather only */
+        enum reach reach = keep && individual_pass(t) ? REACH_SLEEPING : REACH_GATHER;
+        if (ngb_collect(t, centre, half, radius, reach, &w->group)) {
             *nomem = 1;
             continue;
         }
         for (int i = first; i < end; i++) {
             if (!is_marked(marks, i))
                 continue;
-            if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, scatter,
+            if (ngb_select(t, &w->group, P[i].Pos, SEARCH_MARGIN * P[i].Hsml, reach,
                            &w->list)) {
                 *nomem = 1;
                 continue;
             }
             struct neighbour_sums sums = {0};
-            int status = solve_hsml(P, i, par, t, w, &sums);
+            int status = solve_hsml(P, i, par, t, reach, w, &sums);
             if (status == -2) {
                 *nomem = 1;
                 continue;

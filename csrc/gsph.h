@@ -316,7 +316,7 @@ static int complete_inputs(struct particle *P, struct hydro_input *in, const str
         int i = row_particle(t, k);
         if (t->gather_ok) {
             gradients_of(in, i, t->gather + t->gather_start[i], t->ngather[i]);
-        } else if (ngb_gather(t, P[i].Pos, P[i].Hsml, 0, &w->single, &w->list)) {
+        } else if (ngb_gather(t, P[i].Pos, P[i].Hsml, REACH_GATHER, &w->single, &w->list)) {
             nomem = 1;
             continue;
         } else {

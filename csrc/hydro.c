@@ -488,14 +488,15 @@ int compute_hydro_force(struct particle *P, int npart, const struct params *par,
                     continue;
                 double centre[DIM], half[DIM], hmax;
                 marked_bounds(t, marks, group, centre, half, &hmax);
-                if (ngb_collect(t, centre, half, hmax, 1, &w->group)) {
+                if (ngb_collect(t, centre, half, hmax, REACH_SCATTER, &w->group)) {
                     nomem = 1;
                     continue;
                 }
                 for (int i = group->start; i < group->start + group->count; i++) {
                     if (!is_marked(marks, i))
                         continue;
-                    if (ngb_select(t, &w->group, P[i].Pos, P[i].Hsml, 1, &w->list)) {
+                    if (ngb_select(t, &w->group, P[i].Pos, P[i].Hsml, REACH_SCATTER,
+                                   &w->list)) {
                         nomem = 1;
                         break;
                     }

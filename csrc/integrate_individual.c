@@ -277,17 +277,19 @@ static inline int rebuild_due(const struct run_state *s, int npart)
 }
 
 /* Rebuild the tree when it is due (the particles move to the tree's order, and so do
- * their marks), refit it otherwise. */
+ * their marks), refit it otherwise; then the sleeping particles' reach in each node,
+ * for the density pass (tree_note_sleepers). */
 static int update_tree(struct run_state *s, struct particle *P, int npart, int rebuild)
 {
-    if (!rebuild) {
+    if (rebuild) {
+        s->UpdatesSinceBuild = 0;
+        if (build_tree(s, P, npart))
+            return -1;
+        mark_active(s, P, npart);
+    } else {
         tree_refit(&s->tree);
-        return 0;
     }
-    s->UpdatesSinceBuild = 0;
-    if (build_tree(s, P, npart))
-        return -1;
-    mark_active(s, P, npart);
+    tree_note_sleepers(&s->tree);
     return 0;
 }
 

@@ -227,6 +227,9 @@ static inline double wrap_position(double x)
 struct node {
     double centre[DIM], half[DIM]; /* bounding box of the node's particles */
     double hmax;             /* largest h of the node's particles */
+#ifdef INDIVIDUAL_TIMESTEPS
+    double hsleep; /* largest h of its sleeping particles (tree_note_sleepers) */
+#endif
     int start, count;        /* particle range [start, start + count) */
     int skip;                /* next node in preorder once this subtree is done */
     int leaf;
@@ -376,6 +379,8 @@ struct tree {
     unsigned char *needed;
     int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
     int *nsleeping;
+    double *sleeping_h; /* h of each sleeping particle, 0 for an active one (REACH_SLEEPING,
+                           tree_note_sleepers) */
     /* an output interval of global steps (integrate_individual.c): every particle is
      * active, and the density pass searches and sums as the global step's does; the
      * limiter's bins are needed from its last step only (final_step) */
@@ -486,6 +491,13 @@ static inline int group_has_marked(const unsigned char *marks, const struct node
     return 0;
 }
 
+/* Which particles j a neighbour search finds besides those within its radius of the
+ * point: none (gather), those whose own h reaches the point, r < h_j (scatter), or the
+ * sleeping ones among those (REACH_SLEEPING, the individual steps' density pass: an
+ * active particle keeps its sleeping scatter neighbours in its list, density.c, and
+ * the active ones find it themselves, through the transpose, tree.c). */
+enum reach { REACH_GATHER, REACH_SCATTER, REACH_SLEEPING };
+
 int tree_alloc(struct tree *t, int npart);
 void tree_free(struct tree *t);
 int tree_build(struct tree *t, struct particle *P, int npart);
@@ -494,14 +506,15 @@ void marked_bounds(const struct tree *t, const unsigned char *marks, const struc
 void tree_refit(struct tree *t);
 void tree_update_hmax(struct tree *t, const struct particle *P);
 #ifdef INDIVIDUAL_TIMESTEPS
+void tree_note_sleepers(struct tree *t);
 void tree_list_active(struct tree *t);
 #endif
 struct ngb_work *ngb_thread_work(const struct tree *t);
 int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
-                double radius, int scatter, struct ngb_ranges *ranges);
+                double radius, enum reach reach, struct ngb_ranges *ranges);
 int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const double pos[DIM],
-               double radius, int scatter, struct ngb_list *list);
-int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int scatter,
+               double radius, enum reach reach, struct ngb_list *list);
+int ngb_gather(const struct tree *t, const double pos[DIM], double radius, enum reach reach,
                struct ngb_ranges *ranges, struct ngb_list *list);
 int ngb_reserve_gather(struct tree *t, int cap);
 int *ngb_gather_slot(struct tree *t, int i);

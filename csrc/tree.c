@@ -58,8 +58,9 @@ int tree_alloc(struct tree *t, int npart)
     t->active_rank = malloc(sizeof(int) * ((size_t)npart + 1));
     t->nsleeping = calloc((size_t)npart + 1, sizeof(int));
     t->needed = calloc((size_t)npart + 1, 1);
+    t->sleeping_h = malloc(sizeof(double) * ((size_t)npart + 1));
     if (!t->active || !t->wake_bin || !t->active_list || !t->active_rank || !t->nsleeping ||
-        !t->needed) {
+        !t->needed || !t->sleeping_h) {
         tree_free(t);
         return -1;
     }
@@ -107,6 +108,7 @@ void tree_free(struct tree *t)
     free(t->active_rank);
     free(t->nsleeping);
     free(t->needed);
+    free(t->sleeping_h);
 #endif
     memset(t, 0, sizeof(*t));
 }
@@ -532,18 +534,28 @@ static int ranges_append(struct ngb_ranges *r, int leaf)
     return 0;
 }
 
-/* The leaves that may hold a neighbour of any point in the given box: within
- * `radius` of it (gather) or, with `scatter`, within their own hmax.  Returns 0, or -1
- * when out of memory. */
+/* How far from a node's box a search around a point finds neighbours in it: its
+ * radius, or further where the node's particles reach further (enum reach, sph.h). */
+static inline double node_reach(const struct node *nd, double radius, enum reach reach)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    if (reach == REACH_SLEEPING)
+        return MAX(radius, nd->hsleep);
+#endif
+    return reach == REACH_SCATTER ? MAX(radius, nd->hmax) : radius;
+}
+
+/* The leaves that may hold a neighbour (enum reach) of any point in the given box.
+ * Returns 0, or -1 when out of memory. */
 int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
-                double radius, int scatter, struct ngb_ranges *ranges)
+                double radius, enum reach reach, struct ngb_ranges *ranges)
 {
     ranges->n = 0;
     int k = 0;
     while (k < t->nnodes) {
         const struct node *nd = &t->nodes[k];
-        double reach = scatter ? MAX(radius, nd->hmax) : radius;
-        if (box_distance2(nd, centre, half) >= reach * reach) {
+        double r = node_reach(nd, radius, reach);
+        if (box_distance2(nd, centre, half) >= r * r) {
             k = nd->skip;
             continue;
         }
@@ -574,11 +586,22 @@ static inline double distance2_to(const struct tree *t, const double pos[DIM], i
     return r2;
 }
 
-/* From the collected leaves, the particles j with |x - x_j| < radius or, with
- * `scatter`, |x - x_j| < h_j, with their squared distances, in tree order.
- * Leaves out of this particle's reach are skipped by their box. */
+/* The h by which each particle reaches out (enum reach), in tree order: every
+ * particle's, the sleeping ones' (0 for the active ones), or none. */
+static inline const double *reach_lengths(const struct tree *t, enum reach reach)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    if (reach == REACH_SLEEPING)
+        return t->sleeping_h;
+#endif
+    return reach == REACH_SCATTER ? &XH(t, DIM, 0) : NULL;
+}
+
+/* From the collected leaves, the particles j with |x - x_j| < radius or (enum reach)
+ * |x - x_j| < h_j, with their squared distances, in tree order.  Leaves out of this
+ * particle's reach are skipped by their box. */
 int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const double pos[DIM],
-               double radius, int scatter, struct ngb_list *list)
+               double radius, enum reach reach, struct ngb_list *list)
 {
     int total = 1; /* one spare slot: the loop below writes before it decides */
     for (int k = 0; k < ranges->n; k++)
@@ -586,19 +609,20 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
     if (list_reserve(list, total))
         return -1;
     double r2max = radius * radius, point[DIM] = {0.0};
+    const double *hreach = reach_lengths(t, reach);
     int n = 0;
     for (int k = 0; k < ranges->n; k++) {
         const struct node *leaf = &t->nodes[ranges->leaf[k]];
-        double reach = scatter ? MAX(radius, leaf->hmax) : radius;
-        if (box_distance2(leaf, pos, point) >= reach * reach)
+        double r = node_reach(leaf, radius, reach);
+        if (box_distance2(leaf, pos, point) >= r * r)
             continue;
         int end = leaf->start + leaf->count;
         for (int j = leaf->start; j < end; j++) {
             /* branch-free: always write slot n, keep it only if j is a neighbour */
-            double r2 = distance2_to(t, pos, j), hj = XH(t, DIM, j);
+            double r2 = distance2_to(t, pos, j), hj = hreach ? hreach[j] : 0.0;
             list->idx[n] = j;
             list->r2[n] = r2;
-            n += (r2 < r2max) | (scatter & (r2 < hj * hj));
+            n += (r2 < r2max) | (r2 < hj * hj);
         }
     }
     list->n = n;
@@ -606,13 +630,13 @@ int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const doub
 }
 
 /* The neighbours of one point: collect around it, then select. */
-int ngb_gather(const struct tree *t, const double pos[DIM], double radius, int scatter,
+int ngb_gather(const struct tree *t, const double pos[DIM], double radius, enum reach reach,
                struct ngb_ranges *ranges, struct ngb_list *list)
 {
     double point[DIM] = {0.0};
-    if (ngb_collect(t, pos, point, radius, scatter, ranges))
+    if (ngb_collect(t, pos, point, radius, reach, ranges))
         return -1;
-    return ngb_select(t, ranges, pos, radius, scatter, list);
+    return ngb_select(t, ranges, pos, radius, reach, list);
 }
 
 /* Room for gather lists of `cap` neighbours per particle; allocates only when the
@@ -668,6 +692,36 @@ static inline int in_gather_list_of(const struct tree *t, int j, int i)
 }
 
 #ifdef INDIVIDUAL_TIMESTEPS
+/* The h of each sleeping particle (0 for an active one) and each node's hsleep, the
+ * largest of them below it, for the active particles' density pass (REACH_SLEEPING):
+ * from t->xh and the marks of the tick, the leaves in parallel, then the other nodes
+ * from their children, children before parents. */
+void tree_note_sleepers(struct tree *t)
+{
+    struct node *nodes = t->nodes;
+    int nnodes = t->nnodes;
+#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
+    schedule(static)
+    for (int k = 0; k < nnodes; k++) {
+        if (!nodes[k].leaf)
+            continue;
+        double hmax = 0.0;
+        for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++) {
+            t->sleeping_h[i] = t->active[i] ? 0.0 : XH(t, DIM, i);
+            hmax = MAX(hmax, t->sleeping_h[i]);
+        }
+        nodes[k].hsleep = hmax;
+    }
+    for (int k = nnodes - 1; k >= 0; k--) {
+        if (nodes[k].leaf)
+            continue;
+        double hmax = 0.0;
+        for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
+            hmax = MAX(hmax, nodes[c].hsleep);
+        nodes[k].hsleep = hmax;
+    }
+}
+
 /* The active particles, ascending, and the row of each (sph.h: force_rows). */
 void tree_list_active(struct tree *t)
 {
