@@ -688,7 +688,15 @@ static inline int in_gather_list_of(const struct tree *t, int j, int i)
     double pos[DIM];
     for (int d = 0; d < DIM; d++)
         pos[d] = XH(t, d, j);
-    return sqrt(distance2_to(t, pos, i)) < XH(t, DIM, j);
+    double r2 = distance2_to(t, pos, i), h = XH(t, DIM, j), h2 = h * h;
+    /* the root decides only within rounding of h^2 (the margins are 50 times the
+     * relative error of h^2 and of the root); elsewhere r2 against h^2 gives the same
+     * answer without the root's latency */
+    if (r2 < h2 * (1.0 - 1e-14))
+        return 1;
+    if (r2 > h2 * (1.0 + 1e-14))
+        return 0;
+    return sqrt(r2) < h;
 }
 
 #ifdef INDIVIDUAL_TIMESTEPS
