@@ -235,10 +235,12 @@ struct node {
     int leaf;
 };
 
-/* Leaves found near a point or a group (their node indices). */
+/* Leaves found near a point or a group (their node indices), and how many particles
+ * they hold. */
 struct ngb_ranges {
     int n, cap;
     int *leaf;
+    int particles;
 };
 
 /* A neighbour list: index and squared distance of each neighbour. */

@@ -526,11 +526,12 @@ static inline double box_distance2(const struct node *nd, const double centre[DI
     return d2;
 }
 
-static int ranges_append(struct ngb_ranges *r, int leaf)
+static int ranges_append(struct ngb_ranges *r, const struct node *nodes, int leaf)
 {
     if (reserve((void **)&r->leaf, &r->cap, r->n + 1, sizeof(int)))
         return -1;
     r->leaf[r->n++] = leaf;
+    r->particles += nodes[leaf].count;
     return 0;
 }
 
@@ -550,7 +551,7 @@ static inline double node_reach(const struct node *nd, double radius, enum reach
 int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
                 double radius, enum reach reach, struct ngb_ranges *ranges)
 {
-    ranges->n = 0;
+    ranges->n = ranges->particles = 0;
     int k = 0;
     while (k < t->nnodes) {
         const struct node *nd = &t->nodes[k];
@@ -559,7 +560,7 @@ int ngb_collect(const struct tree *t, const double centre[DIM], const double hal
             k = nd->skip;
             continue;
         }
-        if (nd->leaf && ranges_append(ranges, k))
+        if (nd->leaf && ranges_append(ranges, t->nodes, k))
             return -1;
         k = nd->leaf ? nd->skip : k + 1;
     }
@@ -603,10 +604,8 @@ static inline const double *reach_lengths(const struct tree *t, enum reach reach
 int ngb_select(const struct tree *t, const struct ngb_ranges *ranges, const double pos[DIM],
                double radius, enum reach reach, struct ngb_list *list)
 {
-    int total = 1; /* one spare slot: the loop below writes before it decides */
-    for (int k = 0; k < ranges->n; k++)
-        total += t->nodes[ranges->leaf[k]].count;
-    if (list_reserve(list, total))
+    /* one spare slot: the loop below writes before it decides */
+    if (list_reserve(list, ranges->particles + 1))
         return -1;
     double r2max = radius * radius, point[DIM] = {0.0};
     const double *hreach = reach_lengths(t, reach);
