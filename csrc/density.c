@@ -521,7 +521,7 @@ int compute_density(struct particle *P, int npart, const struct params *par,
 #endif
     }
     t->density_packed = 0; /* the force pass packs its own input there */
-    tree_update_hmax(t, P); /* the converged h, for the transpose and the force walk */
+    tree_update_h(t, P, overflow); /* the converged h, for the transpose (and the walk) */
     if (nomem || prepare_force_lists(t, overflow)) {
         err->code = RUN_NO_MEMORY;
         snprintf(err->msg, ERRMSG_LEN, "out of memory in the neighbour search");

@@ -277,8 +277,8 @@ static inline int rebuild_due(const struct run_state *s, int npart)
 }
 
 /* Rebuild the tree when it is due (the particles move to the tree's order, and so do
- * their marks), refit it otherwise; then the sleeping particles' reach in each node,
- * for the density pass (tree_note_sleepers). */
+ * their marks), refit it otherwise; either way the sleeping particles' reach, for the
+ * density pass (tree_refit). */
 static int update_tree(struct run_state *s, struct particle *P, int npart, int rebuild)
 {
     if (rebuild) {
@@ -286,10 +286,8 @@ static int update_tree(struct run_state *s, struct particle *P, int npart, int r
         if (build_tree(s, P, npart))
             return -1;
         mark_active(s, P, npart);
-    } else {
-        tree_refit(&s->tree);
     }
-    tree_note_sleepers(&s->tree);
+    tree_refit(&s->tree, !rebuild);
     return 0;
 }
 

@@ -228,7 +228,7 @@ struct node {
     double centre[DIM], half[DIM]; /* bounding box of the node's particles */
     double hmax;             /* largest h of the node's particles */
 #ifdef INDIVIDUAL_TIMESTEPS
-    double hsleep; /* largest h of its sleeping particles (tree_note_sleepers) */
+    double hsleep; /* largest h of its sleeping particles (tree_refit) */
 #endif
     int start, count;        /* particle range [start, start + count) */
     int skip;                /* next node in preorder once this subtree is done */
@@ -382,7 +382,7 @@ struct tree {
     int *active_rank; /* row of each particle in active_list, -1 when it sleeps */
     int *nsleeping;
     double *sleeping_h; /* h of each sleeping particle, 0 for an active one (REACH_SLEEPING,
-                           tree_note_sleepers) */
+                           tree_refit) */
     /* an output interval of global steps (integrate_individual.c): every particle is
      * active, and the density pass searches and sums as the global step's does; the
      * limiter's bins are needed from its last step only (final_step) */
@@ -505,10 +505,9 @@ void tree_free(struct tree *t);
 int tree_build(struct tree *t, struct particle *P, int npart);
 void marked_bounds(const struct tree *t, const unsigned char *marks, const struct node *group,
                    double centre[DIM], double half[DIM], double *hmax);
-void tree_refit(struct tree *t);
-void tree_update_hmax(struct tree *t, const struct particle *P);
+void tree_update_h(struct tree *t, const struct particle *P, int walk);
 #ifdef INDIVIDUAL_TIMESTEPS
-void tree_note_sleepers(struct tree *t);
+void tree_refit(struct tree *t, int boxes);
 void tree_list_active(struct tree *t);
 #endif
 struct ngb_work *ngb_thread_work(const struct tree *t);

@@ -447,26 +447,6 @@ static void children_bounds(struct node *nodes, int k)
     nodes[k].hmax = hmax;
 }
 
-/* The tree's boxes and hmax brought to the particles' present positions and h, which
- * the drift of the individual steps has stored in t->xh (store_xh), its structure and
- * the particles' order kept: what individual time steps do between rebuilds, since a
- * rebuild at every step would cost more than the few active particles' density and
- * force.  Leaves in parallel, then the other nodes from their children, children
- * before parents (backwards in preorder). */
-void tree_refit(struct tree *t)
-{
-    struct node *nodes = t->nodes;
-    int nnodes = t->nnodes;
-#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
-    schedule(static)
-    for (int k = 0; k < nnodes; k++)
-        if (nodes[k].leaf)
-            xh_bounds(t, NULL, &nodes[k], &nodes[k]);
-    for (int k = nnodes - 1; k >= 0; k--)
-        if (!nodes[k].leaf)
-            children_bounds(nodes, k);
-}
-
 /* The box and largest h of a group's marked particles (sph.h: active_marks), around
  * which the loops collect their neighbours' leaves: with individual steps a group often
  * has a few active particles only, whose neighbours lie in a smaller box than the
@@ -484,24 +464,27 @@ void marked_bounds(const struct tree *t, const unsigned char *marks, const struc
     *hmax = box.hmax;
 }
 
-/* Refresh h and hmax after the smoothing lengths changed (of the particles whose
- * density was computed, sph.h: is_current): the leaves in parallel, then the other
- * nodes from their children, children before parents (backwards in preorder). */
-void tree_update_hmax(struct tree *t, const struct particle *P)
+/* The converged h of the particles whose density was computed (sph.h: is_current)
+ * into t->xh, for the transpose; and when the force pass walks the tree (`walk`: a
+ * list overflowed), each node's hmax from them, the leaves in parallel, then the
+ * other nodes from their children, children before parents (backwards in preorder).
+ * Nothing else reads hmax before the next build or refit. */
+void tree_update_h(struct tree *t, const struct particle *P, int walk)
 {
     struct node *nodes = t->nodes;
     int npart = t->npart, nnodes = t->nnodes;
-#pragma omp parallel if (npart > PARALLEL_MIN) default(none) shared(t, P, nodes, npart, nnodes)
-    {
-#pragma omp for schedule(static)
-        for (int i = 0; i < npart; i++)
-            if (is_current(t, i))
-                XH(t, DIM, i) = P[i].Hsml;
-#pragma omp for schedule(static)
-        for (int k = 0; k < nnodes; k++)
-            if (nodes[k].leaf)
-                nodes[k].hmax = leaf_hmax(t, &nodes[k]);
-    }
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(t, P, npart) \
+    schedule(static)
+    for (int i = 0; i < npart; i++)
+        if (is_current(t, i))
+            XH(t, DIM, i) = P[i].Hsml;
+    if (!walk)
+        return;
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
+    schedule(static)
+    for (int k = 0; k < nnodes; k++)
+        if (nodes[k].leaf)
+            nodes[k].hmax = leaf_hmax(t, &nodes[k]);
     for (int k = nnodes - 1; k >= 0; k--) {
         if (nodes[k].leaf)
             continue;
@@ -699,33 +682,49 @@ static inline int in_gather_list_of(const struct tree *t, int j, int i)
 }
 
 #ifdef INDIVIDUAL_TIMESTEPS
-/* The h of each sleeping particle (0 for an active one) and each node's hsleep, the
- * largest of them below it, for the active particles' density pass (REACH_SLEEPING):
- * from t->xh and the marks of the tick, the leaves in parallel, then the other nodes
- * from their children, children before parents. */
-void tree_note_sleepers(struct tree *t)
+/* The h of a leaf's sleeping particles, 0 for the active ones (sleeping_h), and
+ * their largest, the leaf's hsleep. */
+static void leaf_sleepers(struct tree *t, struct node *leaf)
+{
+    double hmax = 0.0;
+    for (int i = leaf->start; i < leaf->start + leaf->count; i++) {
+        t->sleeping_h[i] = t->active[i] ? 0.0 : XH(t, DIM, i);
+        hmax = MAX(hmax, t->sleeping_h[i]);
+    }
+    leaf->hsleep = hmax;
+}
+
+/* The tree brought to a tick of the individual steps, its structure and the
+ * particles' order kept: the boxes and hmax (unless `boxes` is 0: the tree was just
+ * built) from the present positions and h, which the drift has stored in t->xh
+ * (store_xh), and the sleeping particles' reach for the active ones' density pass
+ * (REACH_SLEEPING: sleeping_h, and each node's hsleep) from the marks of the tick.
+ * Refitting instead of rebuilding between rebuilds: a rebuild at every tick would
+ * cost more than the few active particles' density and force.  Leaves in parallel,
+ * then the other nodes from their children, children before parents (backwards in
+ * preorder). */
+void tree_refit(struct tree *t, int boxes)
 {
     struct node *nodes = t->nodes;
     int nnodes = t->nnodes;
-#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
-    schedule(static)
+#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) \
+    shared(t, nodes, nnodes, boxes) schedule(static)
     for (int k = 0; k < nnodes; k++) {
         if (!nodes[k].leaf)
             continue;
-        double hmax = 0.0;
-        for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++) {
-            t->sleeping_h[i] = t->active[i] ? 0.0 : XH(t, DIM, i);
-            hmax = MAX(hmax, t->sleeping_h[i]);
-        }
-        nodes[k].hsleep = hmax;
+        if (boxes)
+            xh_bounds(t, NULL, &nodes[k], &nodes[k]);
+        leaf_sleepers(t, &nodes[k]);
     }
     for (int k = nnodes - 1; k >= 0; k--) {
         if (nodes[k].leaf)
             continue;
-        double hmax = 0.0;
+        if (boxes)
+            children_bounds(nodes, k);
+        double hsleep = 0.0;
         for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
-            hmax = MAX(hmax, nodes[c].hsleep);
-        nodes[k].hsleep = hmax;
+            hsleep = MAX(hsleep, nodes[c].hsleep);
+        nodes[k].hsleep = hsleep;
     }
 }
 
@@ -748,7 +747,7 @@ void tree_list_active(struct tree *t)
  * these are all of j's force neighbours among the rows (r < max(h_i, h_j)), each
  * once.  Compressed rows, indexed by row; each thread counts and then fills for its
  * own block of rows, blocks in order, so every row comes out sorted whatever the
- * thread count.  Needs the converged h in t->xh (tree_update_hmax). */
+ * thread count.  Needs the converged h in t->xh (tree_update_h). */
 int ngb_transpose(struct tree *t)
 {
     int n = force_rows(t), *start = t->scatter_start;

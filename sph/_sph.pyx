@@ -37,8 +37,10 @@ cdef extern from "sph.h" nogil:
     int tree_alloc(tree *t, int npart)
     void tree_free(tree *t)
     int tree_build(tree *t, particle *P, int npart)
-    void tree_update_hmax(tree *t, const particle *P)
-    int ngb_gather(const tree *t, const double *pos, double radius, int scatter,
+    cdef enum reach:
+        REACH_GATHER
+        REACH_SCATTER
+    int ngb_gather(const tree *t, const double *pos, double radius, reach r,
                    ngb_ranges *ranges, ngb_list *lst)
     int run_init(run_state *s, particle *P, int npart, const params *par, double time,
                  int initial_entropy)
@@ -182,17 +184,17 @@ def neighbours(particles, double[:, ::1] queries, double[::1] radius, bint scatt
     cdef int n = len(particles)
     cdef tree t
     cdef ngb_list *found
+    cdef reach search = REACH_SCATTER if scatter else REACH_GATHER
     if tree_alloc(&t, n) or tree_build(&t, P, n):
         tree_free(&t)
         raise MemoryError("tree")
-    tree_update_hmax(&t, P)
     ids = particles["ID"]
     out = []
     cdef Py_ssize_t q
     cdef int k
     try:
         for q in range(queries.shape[0]):
-            if ngb_gather(&t, &queries[q, 0], radius[q], scatter, &t.work[0].single,
+            if ngb_gather(&t, &queries[q, 0], radius[q], search, &t.work[0].single,
                           &t.work[0].list):
                 raise MemoryError("neighbour list")
             found = &t.work[0].list
