@@ -35,7 +35,7 @@
  * build with individual steps also takes in an output interval of global steps
  * (integrate_individual.c).  The individual steps' candidates include the sleeping j
  * with r_ij < h_j (REACH_SLEEPING, sph.h): force neighbours of i that keep no list of
- * their own (keep_neighbours).  Those beyond h_i add zeros to the sums. */
+ * their own (keep_neighbours).  The sums skip those beyond h_i (sum_neighbours). */
 static inline int individual_pass(const struct tree *t)
 {
 #ifdef INDIVIDUAL_TIMESTEPS
