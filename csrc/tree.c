@@ -16,6 +16,7 @@
  */
 #include <float.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -427,6 +428,16 @@ int tree_build(struct tree *t, struct particle *P, int npart)
     return 0;
 }
 
+/* The largest over inner node k's children of one of their h fields (hmax, hsleep),
+ * given by its offset in struct node. */
+static double children_max(const struct node *nodes, int k, size_t field)
+{
+    double m = 0.0;
+    for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
+        m = MAX(m, *(const double *)((const char *)&nodes[c] + field));
+    return m;
+}
+
 /* Box and hmax of an inner node from its children's. */
 static void children_bounds(struct node *nodes, int k)
 {
@@ -435,16 +446,13 @@ static void children_bounds(struct node *nodes, int k)
         lo[d] = INFINITY;
         hi[d] = -INFINITY;
     }
-    double hmax = 0.0;
-    for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip) {
+    for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
         for (int d = 0; d < DIM; d++) {
             lo[d] = MIN(lo[d], nodes[c].centre[d] - nodes[c].half[d]);
             hi[d] = MAX(hi[d], nodes[c].centre[d] + nodes[c].half[d]);
         }
-        hmax = MAX(hmax, nodes[c].hmax);
-    }
     set_box(&nodes[k], lo, hi);
-    nodes[k].hmax = hmax;
+    nodes[k].hmax = children_max(nodes, k, offsetof(struct node, hmax));
 }
 
 /* The box and largest h of a group's marked particles (sph.h: active_marks), around
@@ -485,14 +493,9 @@ void tree_update_h(struct tree *t, const struct particle *P, int walk)
     for (int k = 0; k < nnodes; k++)
         if (nodes[k].leaf)
             nodes[k].hmax = leaf_hmax(t, &nodes[k]);
-    for (int k = nnodes - 1; k >= 0; k--) {
-        if (nodes[k].leaf)
-            continue;
-        double hmax = 0.0;
-        for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
-            hmax = MAX(hmax, nodes[c].hmax);
-        nodes[k].hmax = hmax;
-    }
+    for (int k = nnodes - 1; k >= 0; k--)
+        if (!nodes[k].leaf)
+            nodes[k].hmax = children_max(nodes, k, offsetof(struct node, hmax));
 }
 
 /* Squared distance between a node's box and the box of the given centre and half
@@ -721,10 +724,7 @@ void tree_refit(struct tree *t, int boxes)
             continue;
         if (boxes)
             children_bounds(nodes, k);
-        double hsleep = 0.0;
-        for (int c = k + 1; c < nodes[k].skip; c = nodes[c].skip)
-            hsleep = MAX(hsleep, nodes[c].hsleep);
-        nodes[k].hsleep = hsleep;
+        nodes[k].hsleep = children_max(nodes, k, offsetof(struct node, hsleep));
     }
 }
 
