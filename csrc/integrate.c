@@ -64,25 +64,31 @@ inline void kick_particle(struct particle *p, const struct params *par, double d
 #endif
 }
 
-/* Drift the position by dt and predict velocity, entropy (and alpha) to the new time,
- * tau after the middle of the particle's step (where the half kick put Vel, Entropy
- * and Alpha): v(t) = v(t_begin) + a (t - t_begin) = Vel + a tau.  h is predicted too,
- * from rho ~ exp(-div v t) and h ~ rho^(-1/D) (as GADGET-2's drift does): it is only
- * the first guess of the h iteration, which then needs fewer passes. */
-inline void drift_particle(struct particle *p, const struct params *par, double dt,
-                           double tau)
+/* Predict velocity, entropy (and alpha) to tau after the middle of the particle's
+ * step, where the half kick put Vel, Entropy and Alpha: v(t) = v(t_begin) + a (t -
+ * t_begin) = Vel + a tau. */
+inline void predict_particle(struct particle *p, const struct params *par, double tau)
 {
-    for (int d = 0; d < DIM; d++) {
-        p->Pos[d] = wrap_position(p->Pos[d] + p->Vel[d] * dt);
+    for (int d = 0; d < DIM; d++)
         p->VelPred[d] = p->Vel[d] + p->Acc[d] * tau;
-    }
     p->EntropyPred = p->Entropy + p->DtEntropy * tau;
-    p->Hsml *= exp(p->DivVel * dt / DIM);
 #ifdef REDUCEVISC
     p->AlphaPred = clamp_alpha(p->Alpha + p->DtAlpha * tau, par);
 #else
     (void)par;
 #endif
+}
+
+/* Drift the position by dt and predict to tau (predict_particle).  h is predicted
+ * too, from rho ~ exp(-div v t) and h ~ rho^(-1/D) (as GADGET-2's drift does): it is
+ * only the first guess of the h iteration, which then needs fewer passes. */
+inline void drift_particle(struct particle *p, const struct params *par, double dt,
+                           double tau)
+{
+    for (int d = 0; d < DIM; d++)
+        p->Pos[d] = wrap_position(p->Pos[d] + p->Vel[d] * dt);
+    p->Hsml *= exp(p->DivVel * dt / DIM);
+    predict_particle(p, par, tau);
 }
 
 /* After the second half kick the predicted values are the synchronised ones. */

@@ -38,6 +38,12 @@
 #define INDIVIDUAL_UPDATE_PRICE 1.0
 #endif
 
+/* With -DDRIFT_EVERY_LEAF=1 (for the tests) every leaf is drifted at every tick, not
+ * on demand (drift_to): the same bits, if no search reads a leaf it did not drift. */
+#ifndef DRIFT_EVERY_LEAF
+#define DRIFT_EVERY_LEAF 0
+#endif
+
 /* Seconds of `ticks` ticks of the present output interval. */
 static inline double tick_time(const struct run_state *s, double ticks)
 {
@@ -63,6 +69,15 @@ static inline long long next_bin(const struct particle *p, const struct params *
     return MAX(timestep_bin(particle_timestep(p, par), par), wake_bin);
 }
 
+/* Where a step begins, from which its drift predicts (drift_from_step_start). */
+static void anchor_step(struct particle *p)
+{
+    for (int d = 0; d < DIM; d++)
+        p->PosBegin[d] = p->Pos[d];
+    p->HsmlBegin = p->Hsml;
+    p->DensityBegin = p->Density;
+}
+
 /* Begin p's next step now, in the given bin, or in a shorter one until the present
  * tick is a multiple of the step (a step begins at a multiple of its length, so that
  * the bins meet). */
@@ -72,6 +87,12 @@ static void begin_step(const struct run_state *s, struct particle *p, long long 
         bin++;
     p->TimeBin = bin;
     p->TiBegin = s->TiCurrent;
+    anchor_step(p);
+}
+
+static inline long long step_end(const struct particle *p)
+{
+    return p->TiBegin + bin_ticks(p->TimeBin);
 }
 
 /* Every particle active, none asleep, no limiter's marks yet: for the start's forces
@@ -83,19 +104,18 @@ void mark_all_active(struct run_state *s, int npart)
     memset(s->tree.wake_bin, 0, sizeof(int) * (size_t)npart);
 }
 
-/* The particles whose step ends now; returns how many. */
-static int mark_active(struct run_state *s, const struct particle *P, int npart)
+/* After a build: the particles whose step ends now, and where each one's ends, in
+ * the new order. */
+static void mark_active(struct run_state *s, const struct particle *P, int npart)
 {
     unsigned char *active = s->tree.active;
-    long long now = s->TiCurrent;
-    int n = 0;
+    long long *ti_end = s->tree.ti_end, now = s->TiCurrent;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(P, npart, active, now) reduction(+ : n) schedule(static)
+    shared(P, npart, active, ti_end, now) schedule(static)
     for (int i = 0; i < npart; i++) {
-        active[i] = P[i].TiBegin + bin_ticks(P[i].TimeBin) == now;
-        n += active[i];
+        ti_end[i] = step_end(&P[i]);
+        active[i] = ti_end[i] == now;
     }
-    return n;
 }
 
 /* A step has collapsed: shorter than DtMin, or shorter than any bin. */
@@ -205,8 +225,10 @@ static void begin_interval(struct run_state *s, struct particle *P, int npart, d
     s->UpdatesSinceBuild = (long long)(REBUILD_AFTER_UPDATES * npart);
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(P, npart) \
     schedule(static)
-    for (int i = 0; i < npart; i++)
+    for (int i = 0; i < npart; i++) {
         P[i].TiBegin = 0;
+        anchor_step(&P[i]);
+    }
 }
 
 /* The first half kick of a step that begins now. */
@@ -229,45 +251,122 @@ static void open_steps(struct run_state *s, struct particle *P, int npart,
     s->TiNext = next_step_end(s);
 }
 
-/* Every particle drifted to tick `next`, so that an active particle sees each
- * neighbour where it is then, and marked active if its step ends there (returns how
- * many).  A particle that sleeps through `next` predicts its density too,
- * rho ~ exp(-div v t) (GADGET-2's predict.c), and, if an active particle reads it,
- * its pressure and sound speed from that after the density pass (compute_eos); its
- * wake_bin and its mark as a neighbour of an active one (sph.h: is_current), like
- * everyone's, start again from 0.  Unless the tree is rebuilt at this tick (which
- * writes them from the new order), the tree's positions and h (store_xh, for its
- * refit) and the density pass's input (sph.h: density_packed) are written on the
- * way, which saves those a sweep over all particles. */
+/* Particle i (tree order) drifted to the tree's drift_tick from where its step
+ * began: x = x_0 + v (t - t_0), the velocity of the step's first half kick holding for
+ * the whole step (kick-drift-kick); h and, for a sleeping particle, rho predicted as
+ * h ~ exp(div v (t - t_0) / D), rho ~ exp(-div v (t - t_0)) (GADGET-2's predict.c);
+ * v, A (and alpha) by predict_particle.  Drifted from its step's start, not tick by
+ * tick, a particle is where it would be whatever ticks it was drifted to before: a
+ * sleeping one need be drifted only when an active one reads it.  Stored on the way
+ * for the neighbour search and the density pass: its position and h (store_xh), its
+ * reach as a sleeper (sleeping_h) and the density pass's input (pack_density_input;
+ * sph.h: density_packed). */
+static void drift_from_step_start(const struct tree *t, int i, int store)
+{
+    struct particle *p = &t->P[i];
+    double ticks = (double)(t->drift_tick - p->TiBegin), elapsed = t->tick_length * ticks;
+    for (int d = 0; d < DIM; d++)
+        p->Pos[d] = wrap_position(p->PosBegin[d] + p->Vel[d] * elapsed);
+    p->Hsml = p->HsmlBegin * exp(p->DivVel * elapsed / DIM);
+    if (!t->active[i])
+        p->Density = p->DensityBegin * exp(-p->DivVel * elapsed);
+    predict_particle(p, t->par, t->tick_length * (ticks - 0.5 * (double)bin_ticks(p->TimeBin)));
+    if (store) {
+        store_xh(t, i, p);
+        t->sleeping_h[i] = t->active[i] ? 0.0 : p->Hsml;
+        pack_density_input(&t->density[i], p);
+    }
+}
+
+static void drift_leaf(const struct tree *t, int leaf)
+{
+    const struct node *nd = &t->nodes[leaf];
+    for (int i = nd->start; i < nd->start + nd->count; i++)
+        drift_from_step_start(t, i, 1);
+    __atomic_store_n(&t->leaf_stamp[leaf], t->drift_stamp, __ATOMIC_RELEASE);
+}
+
+/* A leaf that the neighbour search of some active particle reaches, drifted by the
+ * first thread that reaches it while the others wait (the drift is the same whichever
+ * thread does it: the same bits for any thread count). */
+void drift_leaf_on_demand(const struct tree *t, int leaf)
+{
+    int idle = 0;
+    if (__atomic_compare_exchange_n(&t->leaf_busy[leaf], &idle, 1, 0, __ATOMIC_ACQUIRE,
+                                    __ATOMIC_RELAXED)) {
+        if (!leaf_current(t, leaf))
+            drift_leaf(t, leaf);
+        __atomic_store_n(&t->leaf_busy[leaf], 0, __ATOMIC_RELEASE);
+        return;
+    }
+    while (!leaf_current(t, leaf))
+        ; /* another thread is drifting it: a leaf of a few particles */
+}
+
+/* The leaves that sleep through the present tick drifted to it, so that every
+ * particle is at the present time when the ticks stop (at a wall-clock limit, or a
+ * stop whose crash file holds the particles). */
+static void drift_stale_leaves(const struct tree *t)
+{
+    const struct node *nodes = t->nodes;
+    int nnodes = t->nnodes;
+#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
+    schedule(static)
+    for (int k = 0; k < nnodes; k++)
+        if (nodes[k].leaf && !leaf_current(t, k))
+            drift_leaf(t, k);
+}
+
+/* Tick `next`: the particles whose step ends there marked active (returns how many),
+ * and every particle's wake_bin and mark as a neighbour of an active one (sph.h:
+ * is_current) cleared.  When the tree is rebuilt at this tick, every particle is
+ * drifted to it (the build then stores their positions); otherwise only the leaves
+ * that hold an active particle, the others when the neighbour search reaches them
+ * (drift_leaf_on_demand), and a sleeping particle an active one reads gets its
+ * pressure and sound speed from its predicted density after the density pass
+ * (compute_eos). */
 static int drift_to(struct run_state *s, struct particle *P, int npart,
                     const struct params *par, long long next, int rebuild)
 {
-    double dt = tick_time(s, (double)(next - s->TiCurrent));
-    unsigned char *active = s->tree.active;
-    unsigned char *needed = s->tree.needed;
-    int *wake_bin = s->tree.wake_bin, n = 0;
-    struct density_input *in = s->tree.density;
+    struct tree *t = &s->tree;
+    unsigned char *active = t->active;
+    const long long *ti_end = t->ti_end;
+    const struct node *nodes = t->nodes;
+    int nnodes = t->nnodes, n = 0;
+    t->P = P;
+    t->par = par;
+    t->drift_tick = next;
+    t->drift_stamp++;
+    t->tick_length = s->Tick;
+    memset(t->wake_bin, 0, sizeof(int) * (size_t)npart);
+    memset(t->needed, 0, (size_t)npart);
+    if (rebuild) { /* the tree order is about to change: by particle, from P */
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, next, dt, active, wake_bin, needed, in, rebuild) \
-    reduction(+ : n) \
-    schedule(static)
-    for (int i = 0; i < npart; i++) {
-        struct particle *p = &P[i];
-        long long step = bin_ticks(p->TimeBin);
-        double tau = tick_time(s, (double)(next - p->TiBegin) - 0.5 * (double)step);
-        drift_particle(p, par, dt, tau);
-        wake_bin[i] = 0;
-        needed[i] = 0;
-        active[i] = p->TiBegin + step == next;
-        n += active[i];
-        if (!active[i])
-            p->Density *= exp(-p->DivVel * dt);
-        if (!rebuild) {
-            store_xh(&s->tree, i, p);
-            pack_density_input(&in[i], p);
+    shared(t, P, npart, next, active) reduction(+ : n) schedule(static)
+        for (int i = 0; i < npart; i++) {
+            active[i] = step_end(&P[i]) == next;
+            n += active[i];
+            drift_from_step_start(t, i, 0);
         }
+        t->density_packed = 0;
+        return n;
     }
-    s->tree.density_packed = !rebuild;
+#pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
+    shared(t, nodes, nnodes, ti_end, next, active) reduction(+ : n) schedule(static)
+    for (int k = 0; k < nnodes; k++) {
+        if (!nodes[k].leaf)
+            continue;
+        int any = 0;
+        for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++) {
+            active[i] = ti_end[i] == next;
+            any |= active[i];
+        }
+        for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++)
+            n += active[i];
+        if (any || DRIFT_EVERY_LEAF)
+            drift_leaf(t, k);
+    }
+    t->density_packed = 1;
     return n;
 }
 
@@ -287,7 +386,7 @@ static int update_tree(struct run_state *s, struct particle *P, int npart, int r
             return -1;
         mark_active(s, P, npart);
     }
-    tree_refit(&s->tree, !rebuild);
+    tree_refit(&s->tree, !rebuild, s->Time);
     return 0;
 }
 
@@ -311,11 +410,12 @@ static int close_steps(struct run_state *s, struct particle *P, int npart,
 {
     const unsigned char *active = s->tree.active;
     const int *wake_bin = s->tree.wake_bin;
+    long long *ti_end = s->tree.ti_end;
     int moved[TIMEBIN_MAX + 2] = {0}; /* change of each bin's count */
     long long woken = 0;
     int sick = npart, opening = s->TiCurrent < TIMEBASE;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
-    shared(s, P, npart, par, active, wake_bin, opening) \
+    shared(s, P, npart, par, active, wake_bin, ti_end, opening) \
     reduction(+ : woken, moved[:TIMEBIN_MAX + 2]) reduction(min : sick) schedule(static)
     for (int i = 0; i < npart; i++) {
         if (!active[i] && wake_bin[i] <= 0)
@@ -335,6 +435,7 @@ static int close_steps(struct run_state *s, struct particle *P, int npart,
         } else {
             continue;
         }
+        ti_end[i] = step_end(p);
         moved[bin]--;
         moved[p->TimeBin]++;
         if (!healthy(p) && i < sick)
@@ -391,28 +492,47 @@ static int run_global_interval(struct run_state *s, struct particle *P, int npar
     return assign_bins(s, P, npart, par);
 }
 
+/* One tick: the particles drifted to it (on demand), the tree brought to it, the
+ * active particles' density and force, their steps closed, and the motion of the
+ * leaves drifted noted for the next ticks' boxes.  Returns 0, or -1 when the run must
+ * stop. */
+static int run_tick(struct run_state *s, struct particle *P, int npart,
+                    const struct params *par, double t_end)
+{
+    long long next = s->TiNext;
+    int rebuild = rebuild_due(s, npart);
+    s->NActive = drift_to(s, P, npart, par, next, rebuild);
+    s->TiCurrent = next;
+    s->Time = next == TIMEBASE ? t_end : s->SegmentStart + tick_time(s, (double)next);
+    if (update_tree(s, P, npart, rebuild) || compute_forces(s, P, npart, par))
+        return -1;
+    s->Step++;
+    s->Updates += s->NActive;
+    s->UpdatesSinceBuild += s->NActive;
+    if (close_steps(s, P, npart, par))
+        return -1;
+    tree_note_motion(&s->tree, P, s->Time);
+    return 0;
+}
+
 /* The ticks of an output interval of individual steps; at its end, where every step
- * ends and every particle was active, Dt is the global step's (choose_steps). */
+ * ends and every particle was active, Dt is the global step's (choose_steps).  When
+ * the ticks stop, every particle is at the present time. */
 static int run_ticks(struct run_state *s, struct particle *P, int npart,
                      const struct params *par, double t_end, double max_seconds)
 {
     double start = wall_seconds();
-    while (s->TiCurrent < TIMEBASE) {
-        long long next = s->TiNext;
-        int rebuild = rebuild_due(s, npart);
-        s->NActive = drift_to(s, P, npart, par, next, rebuild);
-        s->TiCurrent = next;
-        s->Time = next == TIMEBASE ? t_end : s->SegmentStart + tick_time(s, (double)next);
-        if (update_tree(s, P, npart, rebuild) || compute_forces(s, P, npart, par))
-            return -1;
-        s->Step++;
-        s->Updates += s->NActive;
-        s->UpdatesSinceBuild += s->NActive;
-        if (close_steps(s, P, npart, par))
-            return -1;
+    int status = 0;
+    s->tree.lazy_drift = 1;
+    while (s->TiCurrent < TIMEBASE && status == 0) {
+        status = run_tick(s, P, npart, par, t_end);
         if (wall_seconds() - start > max_seconds)
             break;
     }
+    drift_stale_leaves(&s->tree);
+    s->tree.lazy_drift = 0;
+    if (status)
+        return -1;
     if (s->TiCurrent == TIMEBASE)
         s->Dt = global_timestep(P, npart, par);
     return 0;

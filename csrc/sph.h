@@ -161,6 +161,11 @@ struct particle {
 #ifdef INDIVIDUAL_TIMESTEPS
     long long TimeBin; /* the step is DtOutput / 2^TimeBin */
     long long TiBegin; /* tick at which the step began */
+    /* position, h and density where the step began (a woken particle's where it was
+     * woken), from which the drift predicts them (integrate_individual.c:
+     * drift_from_step_start); not in the snapshots or restart files, where every step
+     * ends */
+    double PosBegin[DIM], HsmlBegin, DensityBegin;
 #ifdef GSPH
     /* GSPH's gradients (gsph.h) of the particle's last update, which the pairs of its
      * active neighbours read while it sleeps */
@@ -234,6 +239,18 @@ struct node {
     int skip;                /* next node in preorder once this subtree is done */
     int leaf;
 };
+
+#ifdef INDIVIDUAL_TIMESTEPS
+/* A leaf where it was last drifted: its box and largest h then, and how fast its
+ * particles move and their h grow from there, for its box and h at a later tick
+ * (tree_refit). */
+struct leaf_motion {
+    double centre[DIM], half[DIM], hmax;
+    double vmax;   /* largest |v_d| of its particles */
+    double divmax; /* largest div v: h ~ exp(div v t / D) */
+    double time;
+};
+#endif
 
 /* Leaves found near a point or a group (their node indices), and how many particles
  * they hold. */
@@ -383,6 +400,21 @@ struct tree {
     int *nsleeping;
     double *sleeping_h; /* h of each sleeping particle, 0 for an active one (REACH_SLEEPING,
                            tree_refit) */
+    /* Drift on demand (integrate_individual.c): at a tick only the leaves that hold an
+     * active particle are drifted, and the others when the neighbour search first
+     * collects them (ngb_collect: drift_leaf_on_demand), as SWIFT drifts its cells.
+     * Until then a leaf's box and h are those it had when last drifted, widened by
+     * how far its particles can have moved since (struct leaf_motion, tree_refit). */
+    int lazy_drift;          /* on during the ticks of individual steps */
+    long long drift_stamp;   /* counts the ticks: a leaf is current when ... */
+    long long *leaf_stamp;   /* ... its stamp (per node) is drift_stamp */
+    int *leaf_busy;          /* per node: a thread is drifting the leaf */
+    struct leaf_motion *motion; /* per node */
+    long long *ti_end;       /* tick at which each particle's step ends, tree order */
+    long long drift_tick;    /* the tick the particles are drifted to */
+    double tick_length;      /* seconds of a tick */
+    struct particle *P;      /* the particles, and the parameters, for the drift */
+    const struct params *par;
     /* an output interval of global steps (integrate_individual.c): every particle is
      * active, and the density pass searches and sums as the global step's does; the
      * limiter's bins are needed from its last step only (final_step) */
@@ -397,7 +429,9 @@ struct tree {
  * xh[DIM * npart + j]. */
 #define XH(t, d, j) ((t)->xh[(size_t)(d) * (t)->npart + (j)])
 
-static inline void store_xh(struct tree *t, int i, const struct particle *p)
+/* (t->xh is the tree's array, not its structure: the drift on demand stores into it
+ * while the threads search the tree) */
+static inline void store_xh(const struct tree *t, int i, const struct particle *p)
 {
     for (int d = 0; d < DIM; d++)
         XH(t, d, i) = p->Pos[d];
@@ -507,9 +541,28 @@ void marked_bounds(const struct tree *t, const unsigned char *marks, const struc
                    double centre[DIM], double half[DIM], double *hmax);
 void tree_update_h(struct tree *t, const struct particle *P, int walk);
 #ifdef INDIVIDUAL_TIMESTEPS
-void tree_refit(struct tree *t, int boxes);
+void tree_refit(struct tree *t, int boxes, double time);
+void tree_note_motion(struct tree *t, const struct particle *P, double time);
 void tree_list_active(struct tree *t);
+/* integrate_individual.c: the leaf's particles drifted to the present tick */
+void drift_leaf_on_demand(const struct tree *t, int leaf);
 #endif
+
+/* Whether a leaf's particles are at the present time: always, but in the ticks of
+ * individual steps, where its drift (on demand, perhaps on another thread) stores its
+ * stamp last. */
+static inline int leaf_current(const struct tree *t, int leaf)
+{
+#ifdef INDIVIDUAL_TIMESTEPS
+    return !t->lazy_drift ||
+           __atomic_load_n(&t->leaf_stamp[leaf], __ATOMIC_ACQUIRE) == t->drift_stamp;
+#else
+    (void)t;
+    (void)leaf;
+    return 1;
+#endif
+}
+
 struct ngb_work *ngb_thread_work(const struct tree *t);
 int ngb_collect(const struct tree *t, const double centre[DIM], const double half[DIM],
                 double radius, enum reach reach, struct ngb_ranges *ranges);
@@ -635,7 +688,9 @@ void resume_timeline(struct run_state *s, struct particle *P, int npart); /* res
 double wall_seconds(void); /* monotonic clock, for max_seconds */
 /* kick v, A (and alpha) by dt of their rates */
 void kick_particle(struct particle *p, const struct params *par, double dt);
-/* drift by dt and predict to tau after the middle of the particle's step */
+/* predict v, A (and alpha) to tau after the middle of the particle's step */
+void predict_particle(struct particle *p, const struct params *par, double tau);
+/* drift by dt and predict to tau */
 void drift_particle(struct particle *p, const struct params *par, double dt, double tau);
 void synchronise_particle(struct particle *p); /* predicted = kicked, after a kick */
 int build_tree(struct run_state *s, struct particle *P, int npart); /* P in tree order */

@@ -60,8 +60,13 @@ int tree_alloc(struct tree *t, int npart)
     t->nsleeping = calloc((size_t)npart + 1, sizeof(int));
     t->needed = calloc((size_t)npart + 1, 1);
     t->sleeping_h = malloc(sizeof(double) * ((size_t)npart + 1));
+    t->ti_end = malloc(sizeof(long long) * ((size_t)npart + 1));
+    t->leaf_stamp = calloc((size_t)t->maxnodes, sizeof(long long));
+    t->leaf_busy = calloc((size_t)t->maxnodes, sizeof(int));
+    t->motion = malloc(sizeof(struct leaf_motion) * (size_t)t->maxnodes);
     if (!t->active || !t->wake_bin || !t->active_list || !t->active_rank || !t->nsleeping ||
-        !t->needed || !t->sleeping_h) {
+        !t->needed || !t->sleeping_h || !t->ti_end || !t->leaf_stamp || !t->leaf_busy ||
+        !t->motion) {
         tree_free(t);
         return -1;
     }
@@ -110,6 +115,10 @@ void tree_free(struct tree *t)
     free(t->nsleeping);
     free(t->needed);
     free(t->sleeping_h);
+    free(t->ti_end);
+    free(t->leaf_stamp);
+    free(t->leaf_busy);
+    free(t->motion);
 #endif
     memset(t, 0, sizeof(*t));
 }
@@ -491,7 +500,7 @@ void tree_update_h(struct tree *t, const struct particle *P, int walk)
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(t, nodes, nnodes) \
     schedule(static)
     for (int k = 0; k < nnodes; k++)
-        if (nodes[k].leaf)
+        if (nodes[k].leaf && leaf_current(t, k)) /* a stale leaf's is a bound (tree_refit) */
             nodes[k].hmax = leaf_hmax(t, &nodes[k]);
     for (int k = nnodes - 1; k >= 0; k--)
         if (!nodes[k].leaf)
@@ -548,6 +557,10 @@ int ngb_collect(const struct tree *t, const double centre[DIM], const double hal
         }
         if (nd->leaf && ranges_append(ranges, t->nodes, k))
             return -1;
+#ifdef INDIVIDUAL_TIMESTEPS
+        if (nd->leaf && !leaf_current(t, k))
+            drift_leaf_on_demand(t, k); /* before anyone reads its particles */
+#endif
         k = nd->leaf ? nd->skip : k + 1;
     }
     return 0;
@@ -697,24 +710,49 @@ static void leaf_sleepers(struct tree *t, struct node *leaf)
     leaf->hsleep = hmax;
 }
 
+/* A stale leaf's box and h at `time`: those of its last drift, widened by how far its
+ * particles can have moved since, |dx_d| <= vmax dt (their velocity holds from their
+ * last kick, which came with a drift), and h grown by at most exp(divmax dt / D) (the
+ * drift's prediction), with a margin for the rounding of the drift's own arithmetic.
+ * The box tests only skip what cannot be a neighbour, so a wider box finds the same
+ * neighbours.  All its particles sleep (a leaf with an active one is drifted at the
+ * tick), so its sleepers' reach is its hmax. */
+static void widen_leaf(struct node *leaf, const struct leaf_motion *m, double time)
+{
+    double dt = time - m->time;
+    for (int d = 0; d < DIM; d++) {
+        leaf->centre[d] = m->centre[d];
+        leaf->half[d] = m->half[d] + m->vmax * dt * (1.0 + 1e-12);
+    }
+    leaf->hmax = m->hmax * exp(MAX(0.0, m->divmax) * dt / DIM) * (1.0 + 1e-12);
+    leaf->hsleep = leaf->hmax;
+}
+
 /* The tree brought to a tick of the individual steps, its structure and the
- * particles' order kept: the boxes and hmax (unless `boxes` is 0: the tree was just
- * built) from the present positions and h, which the drift has stored in t->xh
- * (store_xh), and the sleeping particles' reach for the active ones' density pass
- * (REACH_SLEEPING: sleeping_h, and each node's hsleep) from the marks of the tick.
- * Refitting instead of rebuilding between rebuilds: a rebuild at every tick would
- * cost more than the few active particles' density and force.  Leaves in parallel,
- * then the other nodes from their children, children before parents (backwards in
- * preorder). */
-void tree_refit(struct tree *t, int boxes)
+ * particles' order kept: each current leaf's box and hmax (unless `boxes` is 0: the
+ * tree was just built, and every leaf is current) from the present positions and h,
+ * which its drift stored in t->xh (store_xh), and its sleeping particles' reach for
+ * the active ones' density pass (REACH_SLEEPING: sleeping_h, and each node's hsleep)
+ * from the marks of the tick; each stale leaf's widened from its last drift
+ * (widen_leaf).  Refitting instead of rebuilding between rebuilds: a rebuild at every
+ * tick would cost more than the few active particles' density and force.  Leaves in
+ * parallel, then the other nodes from their children, children before parents
+ * (backwards in preorder). */
+void tree_refit(struct tree *t, int boxes, double time)
 {
     struct node *nodes = t->nodes;
     int nnodes = t->nnodes;
 #pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) \
-    shared(t, nodes, nnodes, boxes) schedule(static)
+    shared(t, nodes, nnodes, boxes, time) schedule(static)
     for (int k = 0; k < nnodes; k++) {
         if (!nodes[k].leaf)
             continue;
+        if (!boxes)
+            t->leaf_stamp[k] = t->drift_stamp;
+        if (!leaf_current(t, k)) {
+            widen_leaf(&nodes[k], &t->motion[k], time);
+            continue;
+        }
         if (boxes)
             xh_bounds(t, NULL, &nodes[k], &nodes[k]);
         leaf_sleepers(t, &nodes[k]);
@@ -725,6 +763,37 @@ void tree_refit(struct tree *t, int boxes)
         if (boxes)
             children_bounds(nodes, k);
         nodes[k].hsleep = children_max(nodes, k, offsetof(struct node, hsleep));
+    }
+}
+
+/* After the step's close, the motion of each leaf drifted at this tick (struct
+ * leaf_motion): its box and h now (the converged h of its active particles), and the
+ * velocities of its particles' new steps, which hold until they are next drifted. */
+void tree_note_motion(struct tree *t, const struct particle *P, double time)
+{
+    struct node *nodes = t->nodes;
+    int nnodes = t->nnodes;
+#pragma omp parallel for if (t->npart > PARALLEL_MIN) default(none) \
+    shared(t, P, nodes, nnodes, time) schedule(static)
+    for (int k = 0; k < nnodes; k++) {
+        if (!nodes[k].leaf || !leaf_current(t, k))
+            continue;
+        struct node box;
+        struct leaf_motion *m = &t->motion[k];
+        xh_bounds(t, NULL, &nodes[k], &box);
+        m->vmax = 0.0;
+        m->divmax = -INFINITY;
+        for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++) {
+            for (int d = 0; d < DIM; d++)
+                m->vmax = MAX(m->vmax, fabs(P[i].Vel[d]));
+            m->divmax = MAX(m->divmax, P[i].DivVel);
+        }
+        for (int d = 0; d < DIM; d++) {
+            m->centre[d] = box.centre[d];
+            m->half[d] = box.half[d];
+        }
+        m->hmax = box.hmax;
+        m->time = time;
     }
 }
 

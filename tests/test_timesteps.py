@@ -110,6 +110,33 @@ def test_refreshed_sleepers_keep_the_energy_better(build, tmp_path):
     assert abs(plain["energy"]) > 1.35e-3  # what the refresh mends is there to mend
 
 
+@pytest.mark.parametrize("opt, values", [(SEDOV_IND, SEDOV), (SEDOV_GSPH_IND, SEDOV_GSPH_24)],
+                         ids=["sph", "gsph"])
+def test_drift_on_demand_gives_the_bits_of_drifting_every_leaf(build, tmp_path, opt, values):
+    """At a tick only the leaves that hold an active particle are drifted, the others
+    when a neighbour search first reaches them (csrc/tree.c: ngb_collect); a particle is
+    drifted from its step's start, so its drift does not depend on the ticks it was
+    drifted to before.  Every snapshot of the blast at 24^3 to t = 0.04 on 2 threads is
+    then byte for byte that of a build that drifts every leaf at every tick
+    (-DDRIFT_EVERY_LEAF=1) on 1 thread.  A search that read a leaf it had not drifted
+    would read its particles where they were at an earlier tick: with the drift in
+    ngb_collect left out, the last snapshot of the plain run differs (measured: 357
+    ticks instead of 148, energy -5.4e-4 instead of +1.6e-3)."""
+    outputs = {}
+    for name, variant, threads in (("demand", build(opt), 2),
+                                   ("every", built_with_cflags(opt, "-DDRIFT_EVERY_LEAF=1",
+                                                               "drift-every-leaf"), 1)):
+        folder = tmp_path / name
+        os.makedirs(folder)
+        write_param(str(folder), "sedov.param", **values)
+        result = variant.run("sedov.param", str(folder), threads=threads)
+        assert result.returncode == 0, result.stderr
+        outputs[name] = {f: (folder / f).read_bytes() for f in sorted(os.listdir(folder))
+                         if f.endswith(".txt")}
+    assert len(outputs["demand"]) == 6  # snapshots 0-4 and the conservation log
+    assert outputs["demand"] == outputs["every"]
+
+
 def test_every_output_is_a_synchronisation_point(build):
     """Between outputs the particles step in several bins, most of them asleep at most
     ticks; at each output time every step ends: the run's time is the output time
