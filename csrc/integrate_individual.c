@@ -1,10 +1,11 @@
 /* integrate_individual.c -- individual time steps (-DINDIVIDUAL_TIMESTEPS): every
  * particle steps in its own time bin on the integer time line of sph.h.  At each tick
- * where some steps end, all particles are drifted there, the ones whose steps end (the
- * active ones) get density and force and their second half kick, and begin their next
- * step in the bin their own criterion and the limiter allow (timestep.c); a sleeping
- * particle that an active neighbour needs on a shorter step is woken (Durier & Dalla
- * Vecchia 2012).  An output is a tick where every step ends.
+ * where some steps end, the particles whose steps end (the active ones) and those they
+ * read are drifted there (on demand, drift_to), the active ones get density and force
+ * and their second half kick, and begin their next step in the bin their own
+ * criterion and the limiter allow (timestep.c); a sleeping particle that an active
+ * neighbour needs on a shorter step is woken (Durier & Dalla Vecchia 2012).  An output
+ * is a tick where every step ends.
  *
  * There the next output interval's steps are chosen: the global step's (integrate.c)
  * when it would update no more particles than the bins the particles begin it in
@@ -265,12 +266,13 @@ static void drift_from_step_start(const struct tree *t, int i, int store)
 {
     struct particle *p = &t->P[i];
     double ticks = (double)(t->drift_tick - p->TiBegin), elapsed = t->tick_length * ticks;
+    double tau = t->tick_length * (ticks - 0.5 * (double)bin_ticks(p->TimeBin));
     for (int d = 0; d < DIM; d++)
         p->Pos[d] = wrap_position(p->PosBegin[d] + p->Vel[d] * elapsed);
     p->Hsml = p->HsmlBegin * exp(p->DivVel * elapsed / DIM);
     if (!t->active[i])
         p->Density = p->DensityBegin * exp(-p->DivVel * elapsed);
-    predict_particle(p, t->par, t->tick_length * (ticks - 0.5 * (double)bin_ticks(p->TimeBin)));
+    predict_particle(p, t->par, tau);
     if (store) {
         store_xh(t, i, p);
         t->sleeping_h[i] = t->active[i] ? 0.0 : p->Hsml;
