@@ -307,8 +307,8 @@ void drift_leaf_on_demand(const struct tree *t, int leaf)
 
 /* The leaves that sleep through the present tick drifted to it, so that every
  * particle is at the present time when the ticks stop (at a wall-clock limit, or a
- * stop whose crash file holds the particles). */
-static void drift_stale_leaves(const struct tree *t)
+ * stop whose crash file holds the particles); then no leaf is stale. */
+static void drift_stale_leaves(struct tree *t)
 {
     const struct node *nodes = t->nodes;
     int nnodes = t->nnodes;
@@ -317,6 +317,7 @@ static void drift_stale_leaves(const struct tree *t)
     for (int k = 0; k < nnodes; k++)
         if (nodes[k].leaf && !leaf_current(t, k))
             drift_leaf(t, k);
+    t->lazy_drift = 0;
 }
 
 /* Tick `next`: the particles whose step ends there marked active (returns how many),
@@ -351,6 +352,7 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
             drift_from_step_start(t, i, 0);
         }
         t->density_packed = 0;
+        t->lazy_drift = 0; /* every particle is at the tick */
         return n;
     }
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) \
@@ -369,6 +371,7 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
             drift_leaf(t, k);
     }
     t->density_packed = 1;
+    t->lazy_drift = 1; /* the other leaves when they are first read */
     return n;
 }
 
@@ -525,14 +528,12 @@ static int run_ticks(struct run_state *s, struct particle *P, int npart,
 {
     double start = wall_seconds();
     int status = 0;
-    s->tree.lazy_drift = 1;
     while (s->TiCurrent < TIMEBASE && status == 0) {
         status = run_tick(s, P, npart, par, t_end);
         if (wall_seconds() - start > max_seconds)
             break;
     }
     drift_stale_leaves(&s->tree);
-    s->tree.lazy_drift = 0;
     if (status)
         return -1;
     if (s->TiCurrent == TIMEBASE)

@@ -405,7 +405,7 @@ struct tree {
      * collects them (ngb_collect: drift_leaf_on_demand), as SWIFT drifts its cells.
      * Until then a leaf's box and h are those it had when last drifted, widened by
      * how far its particles can have moved since (struct leaf_motion, tree_refit). */
-    int lazy_drift;          /* on during the ticks of individual steps */
+    int lazy_drift;          /* some leaf may be stale: a tick that drifts on demand */
     long long drift_stamp;   /* counts the ticks: a leaf is current when ... */
     long long *leaf_stamp;   /* ... its stamp (per node) is drift_stamp */
     int *leaf_busy;          /* per node: a thread is drifting the leaf */

@@ -747,8 +747,6 @@ void tree_refit(struct tree *t, int boxes, double time)
     for (int k = 0; k < nnodes; k++) {
         if (!nodes[k].leaf)
             continue;
-        if (!boxes)
-            t->leaf_stamp[k] = t->drift_stamp;
         if (!leaf_current(t, k)) {
             widen_leaf(&nodes[k], &t->motion[k], time);
             continue;
