@@ -360,14 +360,13 @@ static int drift_to(struct run_state *s, struct particle *P, int npart,
     for (int k = 0; k < nnodes; k++) {
         if (!nodes[k].leaf)
             continue;
-        int any = 0;
+        int in_leaf = 0;
         for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++) {
             active[i] = ti_end[i] == next;
-            any |= active[i];
+            in_leaf += active[i];
         }
-        for (int i = nodes[k].start; i < nodes[k].start + nodes[k].count; i++)
-            n += active[i];
-        if (any || DRIFT_EVERY_LEAF)
+        n += in_leaf;
+        if (in_leaf || DRIFT_EVERY_LEAF)
             drift_leaf(t, k);
     }
     t->density_packed = 1;
