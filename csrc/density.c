@@ -27,7 +27,7 @@
  * candidate between h and the margin costs a kernel evaluation per Newton step. */
 #define SEARCH_MARGIN 1.03
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
-#define H_STEP_DONE 1e-6 /* relative Newton step that ends the iteration */
+#define H_STEP_DONE 1e-3 /* relative Newton step that ends an individual pass's iteration */
 #define H_MAX_ITER 200
 
 /* Whether this is the individual steps' density pass, with particles asleep and an
@@ -135,9 +135,9 @@ static void sum_constraint(const struct density_input *in, const struct ngb_list
 /* The sums of a Newton step, and those at the h it stops at.  The global step predicts
  * h well (1.6 sums per particle in the Sedov blast at 32^3): each step takes all the
  * sums, and the last one's are the density's.  An active particle's h is predicted
- * over its whole step (2.75 sums per particle): the steps take g and dg/dh alone, and
- * the rest are summed once at the end, a second pass over the candidates
- * (newton_step_converged). */
+ * over its whole step (off by 1.2e-3 on average in that blast): the steps take g and
+ * dg/dh alone, and the rest are summed once at the end, a second pass over the
+ * candidates (newton_step_converged). */
 static inline void newton_sums(int individual, const struct density_input *in, int i,
                                const struct ngb_list *list, const double *r, double h,
                                struct neighbour_sums *s)
@@ -159,10 +159,15 @@ static inline void final_sums(int individual, const struct density_input *in, in
 /* With individual steps the Newton steps take g and dg/dh alone, so that a Newton
  * step (not a bisection) below H_STEP_DONE h can end the iteration: g being C^2 in h
  * (the kernels are), the error left after it is of the order of the step's square,
- * 1e-12 of h, far below H_TOLERANCE, and the constraint need not be summed again
- * before the final sums (Sedov 32^3: 30% fewer instructions in the Newton steps' sums,
- * 4.8% fewer in the run).  With the global step the sums at the new h are those of
- * the next step: nothing to save. */
+ * 1e-6 of h, and the constraint is not summed again before the final sums.  In the
+ * Sedov blast at 32^3 the constraint then holds to 2e-7 on average and 1.3e-5 at
+ * worst (6e-4 of a neighbour; SWIFT stops at a change of h below 1e-4 of it, GADGET-2
+ * within a neighbour or two), and the run's density passes take 1.19 Newton sums a
+ * particle instead of the 1.91 of a step of 1e-6 (the start's included, which
+ * iterates as the global step does): 88% of the active particles' predicted h are
+ * within 1e-3 of the solution.  The energy, the steps and the updates are those of 1e-6 to the
+ * digits the runs print.  With the global step, which keeps the lecture's iteration,
+ * the sums at the new h are those of the next step: nothing to save. */
 static inline int newton_step_converged(int individual, double next, double h)
 {
     return individual && fabs(next - h) <= H_STEP_DONE * h;
@@ -346,12 +351,13 @@ static int keep_neighbours(struct tree *t, struct particle *P, int i,
 #ifdef INDIVIDUAL_TIMESTEPS
     int m = n, sleepers = individual_pass(t); /* in a global step none sleeps */
     for (int k = 0; k < list->n && sleepers; k++) {
+        /* a sleeping j's h, not written in this pass, as the search read it (0 for an
+         * active j): sleeping_h is in tree order and in cache, P[j] is not */
         int j = list->idx[k];
-        double r = list->r2[k];
-        if (t->active[j])
+        double r = list->r2[k], hj = t->sleeping_h[j];
+        if (hj == 0.0)
             continue;
-        /* a sleeping j's h is not written in this pass */
-        int gathered = r < h, reaching = r < P[j].Hsml;
+        int gathered = r < h, reaching = r < hj;
         if (!gathered && reaching) {
             if (m < cap)
                 g[m] = j;

@@ -97,9 +97,13 @@ static inline long long step_end(const struct particle *p)
 }
 
 /* Every particle active, none asleep, no limiter's marks yet: for the start's forces
- * and each global step. */
+ * and each global step, which then share the global step's density pass (its h
+ * iteration, density.c) and the limiter of an interval's last step, whose bins the
+ * first steps begin in (final_step; a global step sets it again). */
 void mark_all_active(struct run_state *s, int npart)
 {
+    s->tree.global_steps = 1;
+    s->tree.final_step = 1;
     memset(s->tree.active, 1, (size_t)npart);
     memset(s->tree.needed, 0, (size_t)npart);
     memset(s->tree.wake_bin, 0, sizeof(int) * (size_t)npart);
@@ -201,6 +205,7 @@ int begin_first_steps(struct run_state *s, struct particle *P, int npart,
                       const struct params *par)
 {
     s->Woken = 0;
+    s->tree.global_steps = 0; /* until the first interval's steps are chosen */
     return assign_bins(s, P, npart, par);
 }
 

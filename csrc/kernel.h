@@ -77,14 +77,6 @@ static inline double pow_dim(double h)
 #endif
 }
 
-/* max(0, x), exactly, as arithmetic: gcc turns a max() with 0 into a branch around
- * the products that use it, and the pair loops call it for u spread over [0, 1),
- * where such a branch would often be mispredicted. */
-static inline double positive_part(double x)
-{
-    return 0.5 * (x + fabs(x));
-}
-
 #ifdef WENDLAND_C6
 /* Dimensionless shape w(u) of the Wendland C6 function, with a = (1-u)_+. */
 static inline double kernel_shape(double u)

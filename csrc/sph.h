@@ -17,6 +17,7 @@
 #ifndef SPH_H
 #define SPH_H
 
+#include <math.h>
 #include <stddef.h>
 
 #if (defined(ONE_D_SHOCKTUBE) + defined(TWO_D_KH) + defined(THREE_D_SEDOV)) != 1
@@ -203,6 +204,15 @@ struct params {
 
 #define MAX(a, b) ((a) > (b) ? (a) : (b))
 #define MIN(a, b) ((a) < (b) ? (a) : (b))
+
+/* max(0, x), exactly, as arithmetic: gcc turns a max() with 0 into a branch around
+ * the products that use it, and where x falls either side of 0 at random, as u - 1
+ * in the pair loops or the gap between two boxes in the tree walks, such a branch is
+ * often mispredicted. */
+static inline double positive_part(double x)
+{
+    return 0.5 * (x + fabs(x));
+}
 
 /* Periodic minimum image of a separation: the one place the box wraps. */
 static inline double nearest_image(double dx)

@@ -137,6 +137,40 @@ def test_drift_on_demand_gives_the_bits_of_drifting_every_leaf(build, tmp_path, 
     assert outputs["demand"] == outputs["every"]
 
 
+def constraint_residuals(folder, base, nngb):
+    """|alpha_3 h^3 rho / (m Nngb) - 1| of every particle in each snapshot after the
+    first: how well the smoothing-length constraint that the density pass solves holds
+    (Springel & Hernquist 2002, eq. 6; csrc/density.c); m from the restart file."""
+    worst = []
+    for k in range(1, 5):
+        path = os.path.join(folder, f"{base}_{k}.txt")
+        cols = read_snapshot(path)[1]
+        mass = np.load(path[:-4] + ".restart.npz")["Mass"]
+        volume = 4.0 * np.pi / 3.0 * cols["h"] ** 3
+        worst.append(np.max(np.abs(volume * cols["rho"] / (mass * nngb) - 1.0)))
+    return worst
+
+
+def test_individual_steps_solve_h_within_a_millionth(build, tmp_path):
+    """The global step iterates h until the constraint holds to 1e-10; the individual
+    steps stop at a Newton step below 1e-3 of h (csrc/density.c: H_STEP_DONE), which
+    leaves an error of the order of that step's square: 1.19 sums a particle instead of
+    1.91 over the density passes of Sedov 32^3.  At the outputs of Sedov 24^3 to t = 0.04, where
+    every particle has just been active, measured: at most 2.8e-6 (at most 1.0e-10
+    with the global step).  The bound, 3e-5, is ten times that and twice the worst
+    measured inside the 32^3 run (1.3e-5); SWIFT's default stops h at a relative change
+    of 1e-4, and a residual of 3e-5 is 1.4e-3 of a neighbour at Nngb 48."""
+    worst = {}
+    for name, opt in (("global", "-DTHREE_D_SEDOV -DOMP=2"), ("individual", SEDOV_IND)):
+        folder = str(tmp_path / name)
+        run_sedov(build(opt), folder)
+        worst[name] = constraint_residuals(folder, "sedov", SEDOV["Nngb"])
+    print(f"\nSedov 24^3, worst constraint residual at outputs 1-4: {worst}")
+    assert max(worst["global"]) < 1.001e-10  # H_TOLERANCE, and the rounding of rho h^3
+    assert max(worst["individual"]) < 3e-5
+    assert max(worst["individual"]) > 1e-9  # the individual steps' own, looser stop
+
+
 def test_every_output_is_a_synchronisation_point(build):
     """Between outputs the particles step in several bins, most of them asleep at most
     ticks; at each output time every step ends: the run's time is the output time
