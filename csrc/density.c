@@ -135,24 +135,25 @@ static void sum_constraint(const struct density_input *in, const struct ngb_list
 /* The sums of a Newton step, and those at the h it stops at.  The global step predicts
  * h well (1.6 sums per particle in the Sedov blast at 32^3): each step takes all the
  * sums, and the last one's are the density's.  An active particle's h is predicted
- * over its whole step (off by 1.2e-3 on average in that blast): the steps take g and
- * dg/dh alone, and the rest are summed once at the end, a second pass over the
- * candidates (newton_step_converged). */
-static inline void newton_sums(int individual, const struct density_input *in, int i,
+ * over its whole step (off by 1.2e-3 on average in that blast), and at the start h is
+ * the initial conditions' guess (t->h_guessed): the steps take g and dg/dh alone
+ * (`constraint`), and the rest are summed once at the end, a second pass over the
+ * candidates.  Both ways give the same h, bit for bit (sum_constraint). */
+static inline void newton_sums(int constraint, const struct density_input *in, int i,
                                const struct ngb_list *list, const double *r, double h,
                                struct neighbour_sums *s)
 {
-    if (individual)
+    if (constraint)
         sum_constraint(in, list, r, h, s);
     else
         sum_neighbours(in, i, list, r, h, s);
 }
 
-static inline void final_sums(int individual, const struct density_input *in, int i,
+static inline void final_sums(int constraint, const struct density_input *in, int i,
                               const struct ngb_list *list, const double *r, double h,
                               struct neighbour_sums *s)
 {
-    if (individual)
+    if (constraint)
         sum_neighbours(in, i, list, r, h, s);
 }
 
@@ -196,15 +197,15 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     double radius = SEARCH_MARGIN * h;
     double *r = neighbour_distances(&w->list);
     const struct density_input *in = t->density;
-    const int individual = individual_pass(t);
+    const int individual = individual_pass(t), constraint = individual || t->h_guessed;
     int iter = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            newton_sums(individual, in, i, &w->list, r, h, s);
+            newton_sums(constraint, in, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
             if (fabs(g) <= H_TOLERANCE * target) {
-                final_sums(individual, in, i, &w->list, r, h, s);
+                final_sums(constraint, in, i, &w->list, r, h, s);
                 return 0;
             }
             if (g < 0.0)
@@ -216,7 +217,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
                 next = isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * h;
             } else if (newton_step_converged(individual, next, h) && next < radius) {
                 P[i].Hsml = next; /* the sums at it are taken once, below */
-                final_sums(individual, in, i, &w->list, r, next, s);
+                final_sums(constraint, in, i, &w->list, r, next, s);
                 return 0;
             }
             h = next;
@@ -228,7 +229,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             return -2;
         r = neighbour_distances(&w->list);
     }
-    final_sums(individual, in, i, &w->list, r, P[i].Hsml, s);
+    final_sums(constraint, in, i, &w->list, r, P[i].Hsml, s);
     return -1;
 }
 

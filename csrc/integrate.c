@@ -335,7 +335,10 @@ int run_init(struct run_state *s, struct particle *P, int npart, const struct pa
     if (build_tree(s, P, npart))
         return -1;
     mark_all_active(s, npart);
-    if (compute_density(P, npart, par, &s->tree, &s->err))
+    s->tree.h_guessed = 1;
+    int failed = compute_density(P, npart, par, &s->tree, &s->err);
+    s->tree.h_guessed = 0;
+    if (failed)
         return -1;
     /* The initial conditions give u (GADGET-2 style, A = (gamma-1) u / rho^(gamma-1))
      * or P (pressure equilibrium, A = P / rho^gamma) in the entropy field; either is

@@ -392,6 +392,8 @@ struct tree {
     int density_packed; /* density holds every particle's input already: the drift of
                            the individual steps packs it as it passes (tree_build and
                            the force pass's packing overwrite it) */
+    int h_guessed; /* the start's density pass: h is the initial conditions' guess, not
+                      a prediction (density.c: newton_sums) */
 #ifdef INDIVIDUAL_TIMESTEPS
     unsigned char *active; /* particles whose step ends now: density and force for them */
     int *wake_bin; /* the least bin the limiter allows each particle's next step: a
