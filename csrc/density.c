@@ -27,7 +27,7 @@
  * candidate between h and the margin costs a kernel evaluation per Newton step. */
 #define SEARCH_MARGIN 1.03
 #define H_TOLERANCE 1e-10 /* relative tolerance on the constraint g(h) */
-#define H_STEP_DONE 1e-3 /* relative Newton step that ends an individual pass's iteration */
+#define H_STEP_DONE 1e-3 /* relative Newton step ending an individual pass's iteration */
 #define H_MAX_ITER 200
 
 /* Whether this is the individual steps' density pass, with particles asleep and an
@@ -166,9 +166,9 @@ static inline void final_sums(int constraint, const struct density_input *in, in
  * within a neighbour or two), and the run's density passes take 1.19 Newton sums a
  * particle instead of the 1.91 of a step of 1e-6 (the start's included, which
  * iterates as the global step does): 88% of the active particles' predicted h are
- * within 1e-3 of the solution.  The energy, the steps and the updates are those of 1e-6 to the
- * digits the runs print.  With the global step, which keeps the lecture's iteration,
- * the sums at the new h are those of the next step: nothing to save. */
+ * within 1e-3 of the solution.  The energy, the steps and the updates are those of
+ * 1e-6 to the digits the runs print.  With the global step, which keeps the lecture's
+ * iteration, the sums at the new h are those of the next step: nothing to save. */
 static inline int newton_step_converged(int individual, double next, double h)
 {
     return individual && fabs(next - h) <= H_STEP_DONE * h;
