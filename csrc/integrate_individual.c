@@ -188,6 +188,7 @@ static int note_bins(struct run_state *s, const struct particle *P, int npart,
 static int assign_bins(struct run_state *s, struct particle *P, int npart,
                        const struct params *par)
 {
+    s->tree.global_steps = 0; /* until the next interval's steps are chosen */
     set_interval(s, s->Time, par->DtOutput);
     s->TiCurrent = TIMEBASE;
 #pragma omp parallel for if (npart > PARALLEL_MIN) default(none) shared(s, P, npart, par) \
@@ -205,7 +206,6 @@ int begin_first_steps(struct run_state *s, struct particle *P, int npart,
                       const struct params *par)
 {
     s->Woken = 0;
-    s->tree.global_steps = 0; /* until the first interval's steps are chosen */
     return assign_bins(s, P, npart, par);
 }
 
@@ -497,7 +497,6 @@ static int run_global_interval(struct run_state *s, struct particle *P, int npar
         return -1;
     if (s->Time < t_end)
         return 0; /* max_seconds passed: the interval goes on at the next call */
-    s->tree.global_steps = 0;
     return assign_bins(s, P, npart, par);
 }
 

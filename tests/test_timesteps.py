@@ -155,9 +155,9 @@ def test_individual_steps_solve_h_within_a_millionth(build, tmp_path):
     """The global step iterates h until the constraint holds to 1e-10; the individual
     steps stop at a Newton step below 1e-3 of h (csrc/density.c: H_STEP_DONE), which
     leaves an error of the order of that step's square: 1.19 sums a particle instead of
-    1.91 over the density passes of Sedov 32^3.  At the outputs of Sedov 24^3 to t = 0.04, where
-    every particle has just been active, measured: at most 2.8e-6 (at most 1.0e-10
-    with the global step).  The bound, 3e-5, is ten times that and twice the worst
+    1.91 over the density passes of Sedov 32^3.  At the outputs of Sedov 24^3 to
+    t = 0.04, where every particle has just been active, measured: at most 2.8e-6 (at
+    most 1.0e-10 with the global step).  The bound, 3e-5, is ten times that and twice the worst
     measured inside the 32^3 run (1.3e-5); SWIFT's default stops h at a relative change
     of 1e-4, and a residual of 3e-5 is 1.4e-3 of a neighbour at Nngb 48."""
     worst = {}
