@@ -134,44 +134,67 @@ static void sum_constraint(const struct density_input *in, const struct ngb_list
 
 /* The sums of a Newton step, and those at the h it stops at.  The global step predicts
  * h well (1.6 sums per particle in the Sedov blast at 32^3): each step takes all the
- * sums, and the last one's are the density's.  An active particle's h is predicted
- * over its whole step (off by 1.2e-3 on average in that blast), and at the start h is
- * the initial conditions' guess (t->h_guessed): the steps take g and dg/dh alone
- * (`constraint`), and the rest are summed once at the end, a second pass over the
- * candidates.  Both ways give the same h, bit for bit (sum_constraint). */
-static inline void newton_sums(int constraint, const struct density_input *in, int i,
+ * sums, and the last one's are the density's.  At the start h is the initial
+ * conditions' guess (t->h_guessed): the steps take g and dg/dh alone, and the rest are
+ * summed once at the end, a second pass over the candidates; both ways give the same
+ * h, bit for bit (sum_constraint).  An active particle's h is predicted over its whole
+ * step, off by 1.2e-3 on average in that blast: its first step takes all the sums,
+ * which end the iteration for 89% of the particles (step_to_solution), and the later
+ * ones g and dg/dh alone. */
+static inline int constraint_alone(const struct tree *t, int individual, int iter)
+{
+    return individual ? iter > 1 : t->h_guessed;
+}
+
+static inline void newton_sums(int alone, const struct density_input *in, int i,
                                const struct ngb_list *list, const double *r, double h,
                                struct neighbour_sums *s)
 {
-    if (constraint)
+    if (alone)
         sum_constraint(in, list, r, h, s);
     else
         sum_neighbours(in, i, list, r, h, s);
 }
 
-static inline void final_sums(int constraint, const struct density_input *in, int i,
+static inline void final_sums(int alone, const struct density_input *in, int i,
                               const struct ngb_list *list, const double *r, double h,
                               struct neighbour_sums *s)
 {
-    if (constraint)
+    if (alone)
         sum_neighbours(in, i, list, r, h, s);
 }
 
-/* With individual steps the Newton steps take g and dg/dh alone, so that a Newton
- * step (not a bisection) below H_STEP_DONE h can end the iteration: g being C^2 in h
- * (the kernels are), the error left after it is of the order of the step's square,
- * 1e-6 of h, and the constraint is not summed again before the final sums.  In the
- * Sedov blast at 32^3 the constraint then holds to 2e-7 on average and 1.3e-5 at
- * worst (6e-4 of a neighbour; SWIFT stops at a change of h below 1e-4 of it, GADGET-2
- * within a neighbour or two), and the run's density passes take 1.19 Newton sums a
- * particle instead of the 1.91 of a step of 1e-6 (the start's included, which
- * iterates as the global step does): 88% of the active particles' predicted h are
- * within 1e-3 of the solution.  The energy, the steps and the updates are those of
- * 1e-6 to the digits the runs print.  With the global step, which keeps the lecture's
- * iteration, the sums at the new h are those of the next step: nothing to save. */
+/* With individual steps a Newton step (not a bisection) below H_STEP_DONE h ends the
+ * iteration: g being C^2 in h (the kernels are), the error left after it is of the
+ * order of the step's square, 1e-6 of h.  In the Sedov blast at 32^3 the constraint
+ * then holds to 2e-7 on average and 1.3e-5 at worst (6e-4 of a neighbour; SWIFT stops
+ * at a change of h below 1e-4 of it, GADGET-2 within a neighbour or two), and 88% of
+ * the active particles' predicted h are within 1e-3 of the solution.  With the global
+ * step, which keeps the lecture's iteration, the sums at the new h are those of the
+ * next step: nothing to save. */
 static inline int newton_step_converged(int individual, double next, double h)
 {
     return individual && fabs(next - h) <= H_STEP_DONE * h;
+}
+
+/* The sums at next, where a converged Newton step from h ends.  After steps that took
+ * g and dg/dh alone they are summed there.  After the first step, which took all the
+ * sums at the predicted h, the density's sum is carried to next to first order,
+ * w(next) = w(h) + dg/dh (next - h), with an error of the order of the step's square,
+ * that of the constraint itself (2.9e-6 of rho at worst at the outputs of Sedov 24^3);
+ * the grad-h, div v and curl v sums stay those at h, an error of the first order in
+ * the step, below H_STEP_DONE h.  That saves a pass over the candidates for 89% of
+ * the active particles of the Sedov blast at 32^3: over its density passes, the
+ * start's included, 1.06 full and 0.24 constraint sums a particle instead of 1.00 and
+ * 1.19. */
+static void step_to_solution(int alone, const struct density_input *in, int i,
+                             const struct ngb_list *list, const double *r, double h,
+                             double next, struct neighbour_sums *s)
+{
+    if (alone)
+        sum_neighbours(in, i, list, r, next, s);
+    else
+        s->w += s->dg * (next - h);
 }
 
 /* Replace the list's squared distances by distances, in place: every use below
@@ -197,15 +220,16 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     double radius = SEARCH_MARGIN * h;
     double *r = neighbour_distances(&w->list);
     const struct density_input *in = t->density;
-    const int individual = individual_pass(t), constraint = individual || t->h_guessed;
-    int iter = 0;
+    const int individual = individual_pass(t);
+    int iter = 0, alone = 0;
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
-            newton_sums(constraint, in, i, &w->list, r, h, s);
+            alone = constraint_alone(t, individual, iter);
+            newton_sums(alone, in, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
             if (fabs(g) <= H_TOLERANCE * target) {
-                final_sums(constraint, in, i, &w->list, r, h, s);
+                final_sums(alone, in, i, &w->list, r, h, s);
                 return 0;
             }
             if (g < 0.0)
@@ -216,8 +240,8 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             if (!(next > lo && next < hi)) { /* Newton left the bracket: bisect */
                 next = isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * h;
             } else if (newton_step_converged(individual, next, h) && next < radius) {
-                P[i].Hsml = next; /* the sums at it are taken once, below */
-                final_sums(constraint, in, i, &w->list, r, next, s);
+                step_to_solution(alone, in, i, &w->list, r, h, next, s);
+                P[i].Hsml = next;
                 return 0;
             }
             h = next;
@@ -229,7 +253,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             return -2;
         r = neighbour_distances(&w->list);
     }
-    final_sums(constraint, in, i, &w->list, r, P[i].Hsml, s);
+    final_sums(alone, in, i, &w->list, r, P[i].Hsml, s);
     return -1;
 }
 

@@ -137,38 +137,60 @@ def test_drift_on_demand_gives_the_bits_of_drifting_every_leaf(build, tmp_path, 
     assert outputs["demand"] == outputs["every"]
 
 
-def constraint_residuals(folder, base, nngb):
-    """|alpha_3 h^3 rho / (m Nngb) - 1| of every particle in each snapshot after the
-    first: how well the smoothing-length constraint that the density pass solves holds
-    (Springel & Hernquist 2002, eq. 6; csrc/density.c); m from the restart file."""
-    worst = []
-    for k in range(1, 5):
-        path = os.path.join(folder, f"{base}_{k}.txt")
-        cols = read_snapshot(path)[1]
-        mass = np.load(path[:-4] + ".restart.npz")["Mass"]
-        volume = 4.0 * np.pi / 3.0 * cols["h"] ** 3
-        worst.append(np.max(np.abs(volume * cols["rho"] / (mass * nngb) - 1.0)))
-    return worst
+def cubic_spline_density(pos, h, mass, rows=1024):
+    """rho_i = sum_j m_j W(r_ij, h_i) with the 3-D cubic spline (DESIGN.md "Method"),
+    summed here over all pairs (the Sedov box is not periodic), independently of the C
+    core; r^2 from |x_i|^2 + |x_j|^2 - 2 x_i.x_j, whose rounding (1e-16 of |x|^2 = 0.75)
+    is 1e-13 of rho at worst."""
+    sq = np.sum(pos * pos, axis=1)
+    sums = np.empty(len(h))
+    for a in range(0, len(h), rows):
+        b = min(a + rows, len(h))
+        r2 = sq[a:b, None] + sq[None, :] - 2.0 * (pos[a:b] @ pos.T)
+        i, j = np.nonzero(r2 < h[a:b, None] ** 2)
+        u = np.sqrt(np.maximum(r2[i, j], 0.0)) / h[a + i]
+        w = np.where(u < 0.5, 1 - 6 * u**2 + 6 * u**3, 2 * (1 - u) ** 3)
+        sums[a:b] = np.bincount(i, mass[j] * w, minlength=b - a)
+    return 8.0 / np.pi * sums / h**3
+
+
+def constraint_errors(folder, nngb):
+    """At the last output of a Sedov run, where every particle has just been active:
+    the worst |alpha_3 h^3 rho(h) / (m Nngb) - 1|, how well the smoothing-length
+    constraint that the density pass solves holds (Springel & Hernquist 2002, eq. 6;
+    csrc/density.c), with rho(h) the kernel sum at the snapshot's h; and the worst
+    relative difference of the snapshot's rho from that sum.  m from the restart file."""
+    path = os.path.join(folder, "sedov_4.txt")
+    cols = read_snapshot(path)[1]
+    mass = np.load(path[:-4] + ".restart.npz")["Mass"]
+    pos = np.column_stack([cols["x"], cols["y"], cols["z"]])
+    rho = cubic_spline_density(pos, cols["h"], mass)
+    residual = 4.0 * np.pi / 3.0 * cols["h"] ** 3 * rho / (mass * nngb) - 1.0
+    return float(np.max(np.abs(residual))), float(np.max(np.abs(cols["rho"] / rho - 1.0)))
 
 
 def test_individual_steps_solve_h_within_a_millionth(build, tmp_path):
     """The global step iterates h until the constraint holds to 1e-10; the individual
     steps stop at a Newton step below 1e-3 of h (csrc/density.c: H_STEP_DONE), which
-    leaves an error of the order of that step's square: 1.19 sums a particle instead of
-    1.91 over the density passes of Sedov 32^3.  At the outputs of Sedov 24^3 to
-    t = 0.04, where every particle has just been active, measured: at most 2.8e-6 (at
-    most 1.0e-10 with the global step).  The bound, 3e-5, is ten times that and twice the worst
-    measured inside the 32^3 run (1.3e-5); SWIFT's default stops h at a relative change
-    of 1e-4, and a residual of 3e-5 is 1.4e-3 of a neighbour at Nngb 48."""
-    worst = {}
+    leaves an error of the order of that step's square, and after a first step that
+    ends the iteration carry the density's sum to the new h to first order
+    (step_to_solution), an error of the same order.  At the last output of Sedov 24^3,
+    measured: the constraint holds to 2.9e-6 with individual steps and rho is the
+    kernel sum to 2.9e-6 (1.0e-10 and 1e-13 with the global step).  The bound, 3e-5, is
+    ten times that and twice the worst measured inside the 32^3 run (1.3e-5); SWIFT's
+    default stops h at a relative change of 1e-4, and a residual of 3e-5 is 1.4e-3 of
+    a neighbour at Nngb 48."""
+    errors = {}
     for name, opt in (("global", "-DTHREE_D_SEDOV -DOMP=2"), ("individual", SEDOV_IND)):
         folder = str(tmp_path / name)
         run_sedov(build(opt), folder)
-        worst[name] = constraint_residuals(folder, "sedov", SEDOV["Nngb"])
-    print(f"\nSedov 24^3, worst constraint residual at outputs 1-4: {worst}")
-    assert max(worst["global"]) < 1.001e-10  # H_TOLERANCE, and the rounding of rho h^3
-    assert max(worst["individual"]) < 3e-5
-    assert max(worst["individual"]) > 1e-9  # the individual steps' own, looser stop
+        errors[name] = constraint_errors(folder, SEDOV["Nngb"])
+    print(f"\nSedov 24^3, worst constraint residual, rho against the kernel sum: {errors}")
+    # H_TOLERANCE, and the rounding of rho h^3 and of the sum here
+    assert errors["global"][0] < 1.01e-10
+    assert errors["global"][1] < 1e-12  # the sums at the solved h, up to their rounding
+    assert max(errors["individual"]) < 3e-5
+    assert errors["individual"][0] > 1e-9  # the individual steps' own, looser stop
 
 
 def test_every_output_is_a_synchronisation_point(build):
