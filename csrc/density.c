@@ -191,9 +191,8 @@ static void step_to_solution(int alone, const struct density_input *in, int i,
                              const struct ngb_list *list, const double *r, double h,
                              double next, struct neighbour_sums *s)
 {
-    if (alone)
-        sum_neighbours(in, i, list, r, next, s);
-    else
+    final_sums(alone, in, i, list, r, next, s);
+    if (!alone)
         s->w += s->dg * (next - h);
 }
 

@@ -42,7 +42,8 @@ struct u256 {
 
 static struct u256 pow10_table[POW10_MAX + 1];
 #define TENS_BELOW 64
-static double tens[TENS_BELOW + 20]; /* 10^-TENS_BELOW .. 10^19 */
+#define TENS_COUNT (TENS_BELOW + 20)
+static double tens[TENS_COUNT]; /* 10^-TENS_BELOW .. 10^19 */
 static int pow10_ready;
 
 /* a = a * f + 0, f < 2^64; the caller keeps the product below 2^256 */
@@ -66,7 +67,7 @@ static void init_pow10(void)
         pow10_table[q] = p;
         u256_mul_small(&p, 10);
     }
-    for (int k = 0; k < TENS_BELOW + 20; k++)
+    for (int k = 0; k < TENS_COUNT; k++)
         tens[k] = pow(10.0, k - TENS_BELOW);
     pow10_ready = 1;
 }

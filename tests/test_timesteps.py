@@ -16,6 +16,7 @@ import pytest
 from conftest import (ROOT, SHOCKTUBE, built_with_cflags, output_number, scene_params,
                       write_param)
 from sph import compare
+from sph.ics import cubic_spline_3d
 from sph.snapshot import read_snapshot
 
 SEDOV_IND = "-DTHREE_D_SEDOV -DINDIVIDUAL_TIMESTEPS -DOMP=2"
@@ -138,20 +139,19 @@ def test_drift_on_demand_gives_the_bits_of_drifting_every_leaf(build, tmp_path, 
 
 
 def cubic_spline_density(pos, h, mass, rows=1024):
-    """rho_i = sum_j m_j W(r_ij, h_i) with the 3-D cubic spline (DESIGN.md "Method"),
-    summed here over all pairs (the Sedov box is not periodic), independently of the C
-    core; r^2 from |x_i|^2 + |x_j|^2 - 2 x_i.x_j, whose rounding (1e-16 of |x|^2 = 0.75)
-    is 1e-13 of rho at worst."""
+    """rho_i = sum_j m_j W(r_ij, h_i) with the 3-D cubic spline of the initial
+    conditions (sph.ics, in numpy: independent of the C core), summed over all pairs
+    (the Sedov box is not periodic); r^2 from |x_i|^2 + |x_j|^2 - 2 x_i.x_j, whose
+    rounding (1e-16 of |x|^2 = 0.75) is 1e-13 of rho at worst."""
     sq = np.sum(pos * pos, axis=1)
-    sums = np.empty(len(h))
+    rho = np.empty(len(h))
     for a in range(0, len(h), rows):
         b = min(a + rows, len(h))
         r2 = sq[a:b, None] + sq[None, :] - 2.0 * (pos[a:b] @ pos.T)
         i, j = np.nonzero(r2 < h[a:b, None] ** 2)
-        u = np.sqrt(np.maximum(r2[i, j], 0.0)) / h[a + i]
-        w = np.where(u < 0.5, 1 - 6 * u**2 + 6 * u**3, 2 * (1 - u) ** 3)
-        sums[a:b] = np.bincount(i, mass[j] * w, minlength=b - a)
-    return 8.0 / np.pi * sums / h**3
+        w = cubic_spline_3d(np.sqrt(np.maximum(r2[i, j], 0.0)), h[a + i])
+        rho[a:b] = np.bincount(i, mass[j] * w, minlength=b - a)
+    return rho
 
 
 def constraint_errors(folder, nngb):
