@@ -7,8 +7,8 @@
  * cost nothing: REDUCEVISC adds the alpha fields only when it is on, and
  * INDIVIDUAL_TIMESTEPS the time bins.  GSPH replaces the standard pair force by
  * Godunov SPH's (gsph.h), which has no artificial viscosity: REDUCEVISC and AC do not
- * combine with it.  REFRESH_SLEEPERS adds to INDIVIDUAL_TIMESTEPS the density of the
- * sleeping neighbours of the active particles at every step (density.c).  IAD
+ * combine with it.  REFRESH_SLEEPERS adds to INDIVIDUAL_TIMESTEPS the h and density of
+ * the sleeping neighbours of the active particles at every step (density.c).  IAD
  * replaces the kernel gradients of standard SPH's force by the integral approach's
  * (hydro.c); CULLEN_DEHNEN replaces REDUCEVISC's alpha by Cullen & Dehnen's (2010)
  * switch.  Both need LINEAR_GRADIENTS, each particle's moment matrix and linear-exact

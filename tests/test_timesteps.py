@@ -96,19 +96,26 @@ def test_gsph_with_individual_steps_is_the_global_steps_blast(build, tmp_path):
 def test_refreshed_sleepers_keep_the_energy_better(build, tmp_path):
     """The energy drift of individual steps, and its cause: the force on an active
     particle from sleeping neighbours whose h, density and grad-h factor are the
-    drift's predictions.  -DREFRESH_SLEEPERS gives those neighbours their density at
-    the present positions at every step.  Sedov 24^3 to t = 0.04, measured: energy
-    +1.57e-3 without, +1.10e-3 with (the L1 errors and the shock radius unchanged to
-    3 digits).  The bound, 1.35e-3, lies between the two, 16% above the one and 23%
-    below the other: the build without the refresh fails it."""
-    plain = run_sedov(build(SEDOV_IND), str(tmp_path / "plain"))
-    refreshed = run_sedov(build(SEDOV_IND + " -DREFRESH_SLEEPERS"), str(tmp_path / "refreshed"))
-    print(f"\nSedov 24^3: individual {plain}\n  refreshed {refreshed}")
+    drift's predictions.  -DREFRESH_SLEEPERS gives those neighbours h, density and
+    grad-h factor at the present positions at every step, and leaves their rates,
+    div v and curl v among them, those of their last update.  Sedov 32^3 (sedov.param)
+    to t = 0.04, measured: energy +1.34e-3 without the refresh, +5.3e-4 with it, and
+    +1.01e-3 when the refresh also replaces div v and curl v (commit 177b284: the
+    sleepers' Balsara switch then changes in their active neighbours' pairs); the L1
+    errors and the shock radius are unchanged to 3 digits.  The bound, 7.5e-4, lies 41%
+    above the one and 26% below the other two: the build without the refresh fails it,
+    and so does a refresh of the rates.  (At 24^3 the three are closer: +1.55e-3,
+    +9.7e-4 and +1.10e-3.)"""
+    values = scene_params("sedov/sedov.param")  # Ngrid 32
+    plain = run_sedov(build(SEDOV_IND), str(tmp_path / "plain"), values)
+    refreshed = run_sedov(build(SEDOV_IND + " -DREFRESH_SLEEPERS"), str(tmp_path / "refreshed"),
+                          values)
+    print(f"\nSedov 32^3: individual {plain}\n  refreshed {refreshed}")
     for column in ("rho", "P", "vr"):
         assert abs(refreshed[column] / plain[column] - 1.0) < 0.10, column
     assert abs(refreshed["half_max"] - plain["half_max"]) < 0.01
-    assert abs(refreshed["energy"]) < 1.35e-3
-    assert abs(plain["energy"]) > 1.35e-3  # what the refresh mends is there to mend
+    assert abs(refreshed["energy"]) < 7.5e-4
+    assert abs(plain["energy"]) > 7.5e-4  # what the refresh mends is there to mend
 
 
 @pytest.mark.parametrize("opt, values", [(SEDOV_IND, SEDOV), (SEDOV_GSPH_IND, SEDOV_GSPH_24)],
