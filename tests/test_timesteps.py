@@ -103,8 +103,8 @@ def test_refreshed_sleepers_keep_the_energy_better(build, tmp_path):
     +1.01e-3 when the refresh also replaces div v and curl v (commit 177b284: the
     sleepers' Balsara switch then changes in their active neighbours' pairs); the L1
     errors and the shock radius are unchanged to 3 digits.  The bound, 7.5e-4, lies 41%
-    above the one and 26% below the other two: the build without the refresh fails it,
-    and so does a refresh of the rates.  (At 24^3 the three are closer: +1.55e-3,
+    above the one and 26% and 44% below the other two: the build without the refresh
+    fails it, and so does a refresh of the rates.  (At 24^3 the three are closer: +1.55e-3,
     +9.7e-4 and +1.10e-3.)"""
     values = scene_params("sedov/sedov.param")  # Ngrid 32
     plain = run_sedov(build(SEDOV_IND), str(tmp_path / "plain"), values)
