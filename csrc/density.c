@@ -63,7 +63,7 @@ struct neighbour_sums {
  * inside h, and the last step's give the density without a further pass. */
 static void sum_neighbours(const struct density_input *in, int i,
                            const struct ngb_list *list, const double *r, double h,
-                           int rates, struct neighbour_sums *s)
+                           struct neighbour_sums *s)
 {
     const struct density_input *pi = &in[i];
     double hinv = 1.0 / h, sum_w = 0.0, dg = 0.0, sum_dh = 0.0, div = 0.0;
@@ -82,8 +82,6 @@ static void sum_neighbours(const struct density_input *in, int i,
         dg -= pj->Mass * dw * u * hinv;
         sum_dh += pj->Mass * (DIM * w + u * dw);
 #ifndef LINEAR_GRADIENTS /* which gives div v and curl v itself (set_linear_gradients) */
-        if (!rates)
-            continue; /* a refreshed sleeper's (refresh_halo) */
         /* w'(0) = 0, so i itself (r = 0) adds nothing; the max only avoids 0/0 */
         double dx[DIM], dv[DIM], fac = pj->Mass * dw / MAX(r[k], DBL_MIN), vdotx = 0.0;
         for (int d = 0; d < DIM; d++) {
@@ -150,20 +148,20 @@ static inline int constraint_alone(const struct tree *t, int individual, int ite
 
 static inline void newton_sums(int alone, const struct density_input *in, int i,
                                const struct ngb_list *list, const double *r, double h,
-                               int rates, struct neighbour_sums *s)
+                               struct neighbour_sums *s)
 {
     if (alone)
         sum_constraint(in, list, r, h, s);
     else
-        sum_neighbours(in, i, list, r, h, rates, s);
+        sum_neighbours(in, i, list, r, h, s);
 }
 
 static inline void final_sums(int alone, const struct density_input *in, int i,
                               const struct ngb_list *list, const double *r, double h,
-                              int rates, struct neighbour_sums *s)
+                              struct neighbour_sums *s)
 {
     if (alone)
-        sum_neighbours(in, i, list, r, h, rates, s);
+        sum_neighbours(in, i, list, r, h, s);
 }
 
 /* With individual steps a Newton step (not a bisection) below H_STEP_DONE h ends the
@@ -191,9 +189,9 @@ static inline int newton_step_converged(int individual, double next, double h)
  * 1.19. */
 static void step_to_solution(int alone, const struct density_input *in, int i,
                              const struct ngb_list *list, const double *r, double h,
-                             double next, int rates, struct neighbour_sums *s)
+                             double next, struct neighbour_sums *s)
 {
-    final_sums(alone, in, i, list, r, next, rates, s);
+    final_sums(alone, in, i, list, r, next, s);
     if (!alone)
         s->w += s->dg * (next - h);
 }
@@ -210,11 +208,11 @@ static double *neighbour_distances(struct ngb_list *list)
 
 /* Solve the smoothing-length constraint for particle i, starting from the neighbours
  * in w->list (all j within SEARCH_MARGIN h_i), and keep the sums at the solution in
- * *s, div v's and curl v's with `rates`; returns 0 on convergence, -1 if the iteration
- * did not converge (h and *s then those of the last iterate), -2 when out of memory. */
+ * *s; returns 0 on convergence, -1 if the iteration did not converge (h and *s then
+ * those of the last iterate), -2 when out of memory. */
 static int solve_hsml(struct particle *P, int i, const struct params *par,
-                      const struct tree *t, enum reach reach, int rates,
-                      struct ngb_work *w, struct neighbour_sums *s)
+                      const struct tree *t, enum reach reach, struct ngb_work *w,
+                      struct neighbour_sums *s)
 {
     double target = P[i].Mass * par->Nngb / (VOLUME_FACTOR * KERNEL_NORM);
     double h = P[i].Hsml, lo = 0.0, hi = INFINITY;
@@ -226,11 +224,11 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
     while (iter < H_MAX_ITER) {
         while (iter++ < H_MAX_ITER) {
             alone = constraint_alone(t, individual, iter);
-            newton_sums(alone, in, i, &w->list, r, h, rates, s);
+            newton_sums(alone, in, i, &w->list, r, h, s);
             double g = s->w - target, dg = s->dg;
             P[i].Hsml = h;
             if (fabs(g) <= H_TOLERANCE * target) {
-                final_sums(alone, in, i, &w->list, r, h, rates, s);
+                final_sums(alone, in, i, &w->list, r, h, s);
                 return 0;
             }
             if (g < 0.0)
@@ -241,7 +239,7 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             if (!(next > lo && next < hi)) { /* Newton left the bracket: bisect */
                 next = isfinite(hi) ? 0.5 * (lo + hi) : 2.0 * h;
             } else if (newton_step_converged(individual, next, h) && next < radius) {
-                step_to_solution(alone, in, i, &w->list, r, h, next, rates, s);
+                step_to_solution(alone, in, i, &w->list, r, h, next, s);
                 P[i].Hsml = next;
                 return 0;
             }
@@ -254,14 +252,17 @@ static int solve_hsml(struct particle *P, int i, const struct params *par,
             return -2;
         r = neighbour_distances(&w->list);
     }
-    final_sums(alone, in, i, &w->list, r, P[i].Hsml, rates, s);
+    final_sums(alone, in, i, &w->list, r, P[i].Hsml, s);
     return -1;
 }
 
 /* Density, grad-h factor and, with `rates`, div v and |curl v| of particle i from the
  * sums at its h (with LINEAR_GRADIENTS div v and curl v come from set_linear_gradients
  * instead): W = sigma h^-D w,  dW/dr = sigma h^-(D+1) w',
- * dW/dh = -sigma h^-(D+1) (D w + u w'). */
+ * dW/dh = -sigma h^-(D+1) (D w + u w').  A refreshed sleeper (refresh_halo) keeps its
+ * rates; its sums take div v and curl v all the same: a test for `rates` per neighbour
+ * in sum_neighbours cost the global step 1.7% of its instructions (Sedov 24^3), and
+ * skipping them saves the refresh 3%. */
 static void set_density(struct particle *pi, const struct neighbour_sums *s, int rates)
 {
     double h = pi->Hsml, norm = KERNEL_NORM / pow_dim(h), dnorm = norm * (1.0 / h);
@@ -476,7 +477,7 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
                 continue;
             }
             struct neighbour_sums sums = {0};
-            int status = solve_hsml(P, i, par, t, reach, keep, w, &sums);
+            int status = solve_hsml(P, i, par, t, reach, w, &sums);
             if (status == -2) {
                 *nomem = 1;
                 continue;
@@ -502,11 +503,12 @@ static void density_of_marked(struct particle *P, const struct params *par, stru
  * active particle is then the gradient of the thermal energy at its neighbours'
  * present densities (Springel & Hernquist 2002), not at the drift's prediction of
  * them.  Their rates stay those of their last update: acceleration, entropy rate,
- * time bin, and div v and curl v, from which the drift predicts h and density over
- * the step (integrate_individual.c: drift_from_step_start) and which a refresh would
- * put in the place of the mean over the step so far.  Sedov 32^3: energy +5.3e-4 so,
- * +1.01e-3 with div v and curl v refreshed too (their later predictions off), +1.34e-3
- * without the refresh.  The halo is what the first pass marked in t->needed
+ * time bin, and div v and curl v.  Refreshed, these two would change the Balsara
+ * switch of the sleepers' pairs with active neighbours, whose other half, the
+ * sleepers' own entropy rate, has the switch of their last update.  Sedov 32^3:
+ * energy +5.3e-4 so, +1.01e-3 with div v and curl v refreshed too (+1.02e-3 when the
+ * drift still predicts from their first values), +1.34e-3 without the refresh
+ * (docs/performance.md).  The halo is what the first pass marked in t->needed
  * (keep_neighbours). */
 static void refresh_halo(struct particle *P, const struct params *par, struct tree *t,
                          struct ngb_work *w, int *failed, int *nomem)

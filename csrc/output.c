@@ -118,7 +118,7 @@ static void write_digits(uint64_t n, char digits[DIGITS])
  * corrects it): floor(b log10 2), 1262611 / 2^22 being log10 2 to 8e-9, and one
  * more where x reaches the next power of ten, as a double
  * (10^-59 .. 10^16 for s = 1 .. 249: 2^-197 <= x < 2^52).  With log10 and the
- * digits one at a time a Sedov snapshot's value took 157 ns, now 64 ns. */
+ * digits one at a time a Sedov snapshot's value took 118 ns, now 64 ns. */
 static inline int decimal_exponent(double ax, int b)
 {
     int e = (int)(((long long)b * 1262611) >> 22);
