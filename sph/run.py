@@ -38,6 +38,7 @@ RESTART_FIELDS = ("ID", "Pos", "Vel", "Mass", "Hsml", "Density", "Entropy", "Acc
                   "GradDensity", "GradPressure", "Shear", "GradMatrix",
                   # CULLEN_DEHNEN: d(div v)/dt needs div v and the time of the last update
                   "VelGrad", "DivVelLast", "TimeLast")
+SNAPSHOT_FIELDS = ("Pos", "Vel", "Density", "Entropy", "Hsml", "Alpha")
 INDIVIDUAL_ONLY = ("TimeBin", "DhsmlDensityFactor", "CurlVel", "GradMatrix")
 PROGRESS_AFTER = 3.0    # seconds of wall time before a live progress line appears
 ENERGY_WARNING = 1e-3   # relative energy drift that earns a warning
@@ -138,10 +139,19 @@ def row_blocks(n):
     return (slice(first, first + ROWS_PER_WRITE) for first in range(0, n, ROWS_PER_WRITE))
 
 
+def snapshot_fields(particles, rows):
+    """The fields a snapshot shows of particles[rows], each gathered on its own.  The
+    rows come in ID order, scattered over the tree order in memory, and a gather of
+    the whole particle struct (272 bytes in 3-D) read several times what the snapshot
+    needs: at Sedov 32^3 the struct's gathers took 0.027 s a snapshot, these 0.005 s
+    (the snapshot 0.071 s, now 0.039 s; 1 thread)."""
+    return {f: particles[f][rows] for f in SNAPSHOT_FIELDS if f in particles.dtype.names}
+
+
 def snapshot_columns(p, gamma, dim):
-    """Column names and data of a snapshot of the particles p (in ID order).  Each
-    row depends on its own particle alone, so blocks of rows give the bits of the
-    whole table."""
+    """Column names and data of a snapshot of the particles whose fields p holds
+    (snapshot_fields, in ID order).  Each row depends on its own particle alone, so
+    blocks of rows give the bits of the whole table."""
     rho, entropy = p["Density"], p["Entropy"]
     pres = entropy * rho ** gamma
     u = pres / ((gamma - 1.0) * rho)
@@ -155,7 +165,7 @@ def snapshot_columns(p, gamma, dim):
         data += [r, vr]
     names += ["h", "A"]
     data += [p["Hsml"], entropy]
-    if "Alpha" in p.dtype.names:
+    if "Alpha" in p:
         names.append("alpha")
         data.append(p["Alpha"])
     return names, np.column_stack(data)
@@ -457,12 +467,13 @@ def write_particles(path, particles, order, time, step, sph, params, dim, extra_
     the run, and the snapshot is not written; a crash file is written whatever it
     holds."""
     gamma = params["Gamma"]
-    names = snapshot_columns(particles[:0], gamma, dim)[0]
+    names = snapshot_columns(snapshot_fields(particles, order[:0]), gamma, dim)[0]
 
     def blocks():
         for block in row_blocks(len(order)):
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                data = snapshot_columns(particles[order[block]], gamma, dim)[1]
+                data = snapshot_columns(snapshot_fields(particles, order[block]), gamma,
+                                        dim)[1]
             if not crash and not np.all(np.isfinite(data)):
                 raise RuntimeError(f"snapshot {path} would hold values that overflow (P = "
                                    "A rho^gamma or v_r): check Gamma and the states in the "

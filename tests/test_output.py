@@ -14,7 +14,7 @@ import pytest
 from conftest import PLAIN
 from conftest import SEDOV_PLAIN as OPT
 from sph.run import (conserved, id_order, restart_fields, snapshot_columns,
-                     write_particles, write_restart)
+                     snapshot_fields, write_particles, write_restart)
 from sph.snapshot import ROWS_PER_WRITE, read_snapshot, write_snapshot
 
 
@@ -119,7 +119,7 @@ def test_snapshot_in_blocks_is_the_whole_table(build, tmp_path):
     order = id_order(particles)
     params = {"Gamma": GAMMA, "Ngrid": 8}
     write_particles(str(tmp_path / "blocks.txt"), particles, order, 0.5, 7, module, params, 3)
-    names, data = snapshot_columns(particles[order], GAMMA, 3)
+    names, data = snapshot_columns(snapshot_fields(particles, order), GAMMA, 3)
     write_snapshot(tmp_path / "whole.txt", names, data, 0.5, 7, module.OPTIONS, params,
                    format_table=module.format_table)
     assert (tmp_path / "blocks.txt").read_bytes() == (tmp_path / "whole.txt").read_bytes()
