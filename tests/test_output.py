@@ -14,7 +14,7 @@ import pytest
 from conftest import PLAIN
 from conftest import SEDOV_PLAIN as OPT
 from sph.run import (conserved, id_order, restart_fields, snapshot_columns,
-                     snapshot_fields, write_particles, write_restart)
+                     write_particles, write_restart)
 from sph.snapshot import ROWS_PER_WRITE, read_snapshot, write_snapshot
 
 
@@ -112,14 +112,16 @@ def random_particles(module, n, seed=5):
 
 
 def test_snapshot_in_blocks_is_the_whole_table(build, tmp_path):
-    """run.write_particles makes and formats the columns a block of ROWS_PER_WRITE rows
-    at a time; the file must be byte for byte the one of the whole table at once."""
+    """run.write_particles gathers the fields it shows and makes and formats the columns
+    a block of ROWS_PER_WRITE rows at a time; the file must be byte for byte the one of
+    the whole table at once, made from the whole particle struct in ID order."""
     module = build(OPT).module()
     particles = random_particles(module, 2 * ROWS_PER_WRITE + 123)
     order = id_order(particles)
     params = {"Gamma": GAMMA, "Ngrid": 8}
     write_particles(str(tmp_path / "blocks.txt"), particles, order, 0.5, 7, module, params, 3)
-    names, data = snapshot_columns(snapshot_fields(particles, order), GAMMA, 3)
+    whole = particles[order]  # the whole struct gathered: not snapshot_fields' own way
+    names, data = snapshot_columns({f: whole[f] for f in whole.dtype.names}, GAMMA, 3)
     write_snapshot(tmp_path / "whole.txt", names, data, 0.5, 7, module.OPTIONS, params,
                    format_table=module.format_table)
     assert (tmp_path / "blocks.txt").read_bytes() == (tmp_path / "whole.txt").read_bytes()
